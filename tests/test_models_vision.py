@@ -170,6 +170,26 @@ def test_gradients_reach_every_parameter(name: str) -> None:
         assert parameter.grad is not None and torch.count_nonzero(parameter.grad) > 0, pname
 
 
+@pytest.mark.parametrize("name", [*NON_SPIKING, "vision_snn"])
+def test_initial_estimates_depend_on_the_input(name: str) -> None:
+    """At initialisation the input-dependent part of the estimate is not drowned by the biases.
+
+    With PyTorch's default initialisation (gain 1/sqrt(3) per layer) the spread of ``vision``'s
+    estimates over different frames was 2e-4 of an output bias of 0.07 (blocks.py), so training
+    started from a constant. The signal-preserving initialisation keeps it at 0.02-0.08 (rad, rad/s).
+    """
+    torch.manual_seed(0)
+    model = models.build(name, resolution="quarter")
+    generator = torch.Generator().manual_seed(3)
+    rates = torch.rand(40, generator=generator) * 0.3 + 0.02  # 0.02-0.32 events per pixel and frame
+    frames = torch.stack([random_counts((1, *model.input_shape), generator, float(r)) for r in rates])
+    with torch.no_grad():
+        ys, _ = model(frames, model.initial_state(1), aux=aux_for(model, (40, 1), generator))
+    spread = ys[10:].std(0).squeeze(0)
+    assert spread.min() > 1e-2, spread  # default initialisation: 0.0008-0.0026
+    assert ys.abs().max() < 1.0  # and the first estimates stay near zero, the labels' centre
+
+
 def test_same_seed_same_model_and_outputs() -> None:
     frames = random_counts((2, 1, 2, 48, 64), torch.Generator().manual_seed(5))
     outputs = []

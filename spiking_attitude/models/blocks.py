@@ -16,13 +16,42 @@ Design choices:
   would miss the paper's 452,982.
 - Reset and update gates are one fused convolution (128 output channels, split afterwards), so a
   step runs two convolutions instead of three.
+- **Initialisation preserves the signal** (:func:`init_signal_preserving`). PyTorch's default
+  (Kaiming-uniform with ``a = sqrt(5)``, a gain of 1/sqrt(3)) shrinks the variance of every layer
+  threefold; through the nine layers of ``vision`` on 5 ms arena frames the part of the output that
+  depends on the input was 2e-4 of the output (std over time 0.0002 rad next to a bias of 0.07),
+  so a network starts as a constant and Adam needed more than a thousand steps to grow the weights
+  before it got past the mean-label predictor (measured, ``experiments/check_learnability.py``).
+  Normal weights with standard deviation ``gain / sqrt(fan_in)``, the ELU gain ``sqrt(2)`` (about
+  He's, since ELU is the identity for positive inputs) in front of an ELU, the unit gain into the
+  GRU's gates and candidate, zero biases, keep the input-dependent part at 0.1-0.2 in every layer;
+  the output layer starts at a tenth of that (``OUTPUT_GAIN``), so the first estimates are close to
+  zero, the labels' centre, and the early loss is not dominated by a random offset.
 """
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+ELU_GAIN = math.sqrt(2.0)
+"""Weight gain in front of an ELU (identity for positive inputs, bounded below: He's gain)."""
+GRU_GAIN = 1.0
+"""Weight gain into the GRU's sigmoid gates and tanh candidate (both near-linear around zero)."""
+OUTPUT_GAIN = 0.1
+"""Weight gain of the output layer: first estimates near zero (see the module docstring)."""
+
+
+def init_signal_preserving(layer: nn.Conv2d | nn.Linear, gain: float) -> None:
+    """Normal weights of std ``gain / sqrt(fan_in)`` and zero bias (module docstring: why)."""
+    fan_in = layer.weight[0].numel()
+    with torch.no_grad():
+        layer.weight.normal_(0.0, gain / math.sqrt(fan_in))
+        if layer.bias is not None:
+            layer.bias.zero_()
 
 
 def same_padding(kernel_size: int) -> int:
@@ -46,6 +75,7 @@ class ConvELU(nn.Module):
         self.conv = nn.Conv2d(
             in_channels, out_channels, kernel_size, stride=stride, padding=same_padding(kernel_size)
         )
+        init_signal_preserving(self.conv, ELU_GAIN)
 
     @property
     def stride(self) -> int:
@@ -74,6 +104,8 @@ class ConvGRUCell(nn.Module):
         stacked = input_channels + hidden_channels
         self.gates = nn.Conv2d(stacked, 2 * hidden_channels, kernel_size, padding=padding)
         self.candidate = nn.Conv2d(stacked, hidden_channels, kernel_size, padding=padding)
+        init_signal_preserving(self.gates, GRU_GAIN)
+        init_signal_preserving(self.candidate, GRU_GAIN)
 
     @property
     def kernel_size(self) -> int:
@@ -109,6 +141,8 @@ class LinearGRUCell(nn.Module):
         stacked = input_size + hidden_size
         self.gates = nn.Linear(stacked, 2 * hidden_size)
         self.candidate = nn.Linear(stacked, hidden_size)
+        init_signal_preserving(self.gates, GRU_GAIN)
+        init_signal_preserving(self.candidate, GRU_GAIN)
 
     def initial_hidden(
         self, batch_size: int, device: torch.device | str | None = None, dtype: torch.dtype | None = None
@@ -132,6 +166,7 @@ class AuxiliaryPath(nn.Module):
         super().__init__()
         self.input_size = input_size
         self.embed = nn.Linear(input_size, hidden_size)
+        init_signal_preserving(self.embed, ELU_GAIN)
         self.memory = LinearGRUCell(hidden_size, hidden_size)
 
     @property
@@ -154,6 +189,8 @@ class Predictor(nn.Module):
         super().__init__()
         self.hidden = nn.Linear(in_features, hidden_features)
         self.output = nn.Linear(hidden_features, out_features)
+        init_signal_preserving(self.hidden, ELU_GAIN)
+        init_signal_preserving(self.output, OUTPUT_GAIN)
 
     @property
     def in_features(self) -> int:

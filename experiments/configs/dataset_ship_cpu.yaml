@@ -15,7 +15,7 @@ splits:
   train:
     - scene: arena
       duration_s: 20
-      seeds: [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32]
+      seeds: [1, 2, 3, 4, 5, 6, 7, 8]
       envelope: {centre: [0.0, -1.5], half_extent: [3.0, 1.5]}
   val:
     - scene: arena

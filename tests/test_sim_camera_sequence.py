@@ -166,6 +166,22 @@ def test_dataset_generation_writes_splits_and_manifest(tmp_path):
     assert all(e.get("reused") for split in again["splits"].values() for e in split)
 
 
+def test_dataset_generation_simulates_a_changed_flight_again(tmp_path):
+    """A file is reused only for the same flight: moving a flight (its envelope) re-simulates it."""
+    splits = {"test": [{"scene": "poster", "duration_s": 0.2, "seeds": [1]}]}
+    first = parse_config({"name": "tiny", "resolution": "quarter", "splits": splits}, "tiny.yaml")
+    generate_dataset(first, tmp_path / "ds", workers=1, progress=False)
+    moved = {"test": [{**splits["test"][0], "envelope": {"centre": [0.1, 0.0]}}]}
+    second = parse_config({"name": "tiny", "resolution": "quarter", "splits": moved}, "tiny.yaml")
+    manifest = read_manifest(generate_dataset(second, tmp_path / "ds", workers=1, progress=False))
+    (entry_,) = manifest["splits"]["test"]
+    assert not entry_.get("reused")
+    stored = json.loads(read_recording(entry_["path"]).attrs["flight_envelope"])
+    assert stored["centre"] == [0.1, 0.0]
+    again = read_manifest(generate_dataset(second, tmp_path / "ds", workers=1, progress=False))
+    assert again["splits"]["test"][0].get("reused")
+
+
 def entry(**kw):
     return {"splits": {"train": [{"scene": "arena", "duration_s": 1, "seeds": [1], **kw}]}}
 

@@ -33,7 +33,9 @@ Design choices:
 - Work is a list of independent jobs run by a process pool (``spawn`` start method, so no worker
   inherits a parent's numba threads); each worker limits its numba threads to its share of the cores.
 - Finished files are kept: a sequence whose file exists with the same scene, seed, duration,
-  resolution and simulator version is not simulated again (rerunning a killed generation resumes it).
+  resolution, simulator version, flight envelope, flight config and blur is not simulated again
+  (rerunning a killed generation resumes it); a file that differs in any of them, for instance a test
+  flight moved to another part of the arena, is simulated again rather than silently reused.
   The manifest is written last, atomically.
 """
 
@@ -291,10 +293,15 @@ def _run_job(job: SequenceJob, config: DatasetConfig, out_dir: str) -> dict[str,
 def _existing(path: Path, job: SequenceJob, config: DatasetConfig) -> dict[str, Any] | None:
     """The manifest entry of an already simulated, matching file (else None)."""
     from spiking_attitude.events import RecordingFile
-    from spiking_attitude.sim.simulate import SIMULATOR_VERSION
+    from spiking_attitude.sim.flight import FlightConfig
+    from spiking_attitude.sim.simulate import SIMULATOR_VERSION, _envelope_dict
 
     if not path.is_file():
         return None
+    envelope = _envelope_for(job, config.scene_seed, config.source)
+    envelope_json = json.dumps(_envelope_dict(envelope), sort_keys=True, default=str)
+    flight = FlightConfig.from_dict(config.flight, config.source)
+    flight_json = json.dumps(flight.to_dict(), sort_keys=True, default=str)
     try:
         with RecordingFile(path) as rec:
             a = rec.attrs
@@ -306,6 +313,9 @@ def _existing(path: Path, job: SequenceJob, config: DatasetConfig) -> dict[str, 
                 and str(a.get("simulator_version")) == SIMULATOR_VERSION
                 and int(a.get("scene_seed", -1)) == config.scene_seed
                 and int(a.get("camera_seed", -1)) == config.camera_seed
+                and a.get("flight_envelope") == envelope_json
+                and a.get("flight_config") == flight_json
+                and float(a.get("camera_blur_px", -1.0)) == float(config.blur_px)
             )
             return {"n_events": rec.n_events, "wall_s": None} if same else None
     except (InputError, OSError):

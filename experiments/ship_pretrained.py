@@ -75,6 +75,15 @@ def _row(name: str, block: dict[str, Any]) -> str:
     )
 
 
+def _from_repository(path: str) -> str:
+    """``path`` relative to the repository root when it lies inside it (cards read the same anywhere)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        return Path(path).resolve().relative_to(root).as_posix()
+    except ValueError:
+        return str(path)
+
+
 def model_card(
     name: str,
     record: dict[str, Any],
@@ -108,7 +117,9 @@ def model_card(
         "## Data",
         "",
     ]
-    data = config.get("data", {})
+    data = dict(config.get("data", {}))
+    if "splits" in data:  # the run records an absolute path; the card shows it from the repository
+        data["splits"] = _from_repository(data["splits"])
     lines += [f"- {key}: `{value}`" for key, value in data.items()]
     lines += ["", "## Metrics", ""]
     if evaluation is None:

@@ -185,6 +185,18 @@ def test_shipped_name_on_the_command_line(trained, tmp_path, monkeypatch):
     assert Path(by_name["checkpoint"]) == tmp_path / "pretrained" / "tiny.pt"
 
 
+def test_model_card_shows_data_paths_from_the_repository(tmp_path):
+    """A run records absolute paths; the card shows those inside the repository relative to its root."""
+    import experiments.ship_pretrained as ship
+
+    root = Path(ship.__file__).resolve().parents[1]
+    assert (
+        ship._from_repository(str(root / "data" / "ship_cpu" / "splits.yaml")) == "data/ship_cpu/splits.yaml"
+    )
+    outside = tmp_path / "splits.yaml"
+    assert ship._from_repository(str(outside)) == str(outside)
+
+
 def test_validation_during_training_is_the_evaluation_of_the_val_file(trained):
     """Training validates like evaluation: whole sequence, one reset, same frames and labels."""
     folder, files = trained

@@ -290,18 +290,15 @@ def _run_job(job: SequenceJob, config: DatasetConfig, out_dir: str) -> dict[str,
     return {"n_events": rep.n_events, "wall_s": round(time.perf_counter() - t, 2)}
 
 
-def _existing(path: Path, job: SequenceJob, config: DatasetConfig) -> dict[str, Any] | None:
-    """The manifest entry of an already simulated, matching file (else None)."""
+def _existing(path: Path, job: SequenceJob, config: DatasetConfig, flight) -> dict[str, Any] | None:
+    """The manifest entry of an already simulated, matching file (else None); ``flight`` is the
+    dataset's parsed :class:`~spiking_attitude.sim.flight.FlightConfig`."""
     from spiking_attitude.events import RecordingFile
-    from spiking_attitude.sim.flight import FlightConfig
-    from spiking_attitude.sim.simulate import SIMULATOR_VERSION, _envelope_dict
+    from spiking_attitude.sim.simulate import SIMULATOR_VERSION, flight_identity
 
     if not path.is_file():
         return None
-    envelope = _envelope_for(job, config.scene_seed, config.source)
-    envelope_json = json.dumps(_envelope_dict(envelope), sort_keys=True, default=str)
-    flight = FlightConfig.from_dict(config.flight, config.source)
-    flight_json = json.dumps(flight.to_dict(), sort_keys=True, default=str)
+    identity = flight_identity(_envelope_for(job, config.scene_seed, config.source), flight, config.blur_px)
     try:
         with RecordingFile(path) as rec:
             a = rec.attrs
@@ -313,9 +310,7 @@ def _existing(path: Path, job: SequenceJob, config: DatasetConfig) -> dict[str, 
                 and str(a.get("simulator_version")) == SIMULATOR_VERSION
                 and int(a.get("scene_seed", -1)) == config.scene_seed
                 and int(a.get("camera_seed", -1)) == config.camera_seed
-                and a.get("flight_envelope") == envelope_json
-                and a.get("flight_config") == flight_json
-                and float(a.get("camera_blur_px", -1.0)) == float(config.blur_px)
+                and all(a.get(key) == value for key, value in identity.items())
             )
             return {"n_events": rec.n_events, "wall_s": None} if same else None
     except (InputError, OSError):
@@ -331,13 +326,15 @@ def generate_dataset(
 ) -> Path:
     """Simulate every sequence of ``config`` into ``out_dir``; returns the manifest's path."""
     from spiking_attitude.provenance import provenance
+    from spiking_attitude.sim.flight import FlightConfig
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    flight = FlightConfig.from_dict(config.flight, config.source)
     results: dict[int, dict[str, Any]] = {}
     todo: list[int] = []
     for index, job in enumerate(config.jobs):
-        done = None if force else _existing(out / job.relative_path, job, config)
+        done = None if force else _existing(out / job.relative_path, job, config, flight)
         if done is not None:
             results[index] = {**done, "reused": True}
         else:

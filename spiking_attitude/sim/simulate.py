@@ -120,11 +120,9 @@ def simulate_sequence(
         "simulator": "spiking_attitude.sim",
         "simulator_version": SIMULATOR_VERSION,
         "package_version": __version__,
-        "camera_blur_px": float(blur_px),
         "dvs_params": json.dumps(sim.params.as_dict(), sort_keys=True),
         "stepping_params": json.dumps(sim.stepping.as_dict(), sort_keys=True),
-        "flight_config": json.dumps(config.to_dict(), sort_keys=True, default=str),
-        "flight_envelope": json.dumps(_envelope_dict(envelope), sort_keys=True, default=str),
+        **flight_identity(envelope, config, blur_px),
         "motor_positions": np.asarray(config.quadrotor.motor_positions, dtype=np.float64),
         **flight.attrs(),
     }
@@ -149,6 +147,17 @@ def simulate_sequence(
     if not report:
         return out_path
     return SequenceReport(out_path, float(duration_s), n_events, seconds, _camera_report(sim.stats))
+
+
+def flight_identity(envelope: FlightEnvelope, config: FlightConfig, blur_px: float) -> dict[str, Any]:
+    """The file attributes that say which flight a sequence shows (envelope, flight config, blur):
+    written with the file, and compared by ``simulate-dataset`` before it reuses one, so both sides
+    serialise them the same way."""
+    return {
+        "camera_blur_px": float(blur_px),
+        "flight_config": json.dumps(config.to_dict(), sort_keys=True, default=str),
+        "flight_envelope": json.dumps(_envelope_dict(envelope), sort_keys=True, default=str),
+    }
 
 
 def _envelope_dict(envelope) -> dict[str, Any]:

@@ -26,6 +26,9 @@ from spiking_attitude import models
 from spiking_attitude.data import DataConfig, load_splits
 from spiking_attitude.data.sequence import SequenceFrames
 from spiking_attitude.data.slices import make_train_loader
+from spiking_attitude.train.config import OptimSection
+from spiking_attitude.train.loop import detach_state
+from spiking_attitude.train.loss import weighted_mse
 
 
 def _correlation(a: np.ndarray, b: np.ndarray) -> float:
@@ -61,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
 
     model = models.build(args.model, resolution=args.resolution)
     optimizer = torch.optim.Adam(model.parameters(), lr=args.lr)
-    weights = torch.tensor([10.0, 10.0, 1.0, 1.0])
+    paper = OptimSection()  # the paper's loss weights: 10 on attitude, 1 on rate
     started = time.perf_counter()
     for step in range(args.steps):
         state, losses = None, []
@@ -69,8 +72,8 @@ def main(argv: list[str] | None = None) -> int:
             if batch["reset"] or state is None:
                 state = model.initial_state(batch["frames"].shape[1])
             estimate, state = model(batch["frames"], state)
-            state = type(state)(*(s.detach() for s in state))
-            loss = (weights * (estimate - batch["labels"]) ** 2).mean()
+            state = detach_state(state)
+            loss = weighted_mse(estimate, batch["labels"], paper.attitude_weight, paper.rate_weight).loss
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()

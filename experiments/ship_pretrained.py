@@ -23,6 +23,7 @@ from typing import Any
 import yaml
 
 from spiking_attitude.errors import InputError
+from spiking_attitude.provenance import REPOSITORY_ROOT
 from spiking_attitude.train.checkpoint import PRETRAINED_DIR, atomic_torch_save, build_model, read_checkpoint
 from spiking_attitude.train.run_dir import write_text_atomic
 
@@ -77,9 +78,8 @@ def _row(name: str, block: dict[str, Any]) -> str:
 
 def _from_repository(path: str) -> str:
     """``path`` relative to the repository root when it lies inside it (cards read the same anywhere)."""
-    root = Path(__file__).resolve().parents[1]
     try:
-        return Path(path).resolve().relative_to(root).as_posix()
+        return Path(path).resolve().relative_to(REPOSITORY_ROOT).as_posix()
     except ValueError:
         return str(path)
 

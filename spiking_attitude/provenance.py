@@ -16,10 +16,11 @@ from typing import Any
 
 from spiking_attitude import __version__
 
-_REPO_ROOT = Path(__file__).resolve().parent.parent
+REPOSITORY_ROOT = Path(__file__).resolve().parent.parent
+"""The checkout this package runs from (git revisions and repository-relative paths refer to it)."""
 
 
-def git_revision(root: Path = _REPO_ROOT) -> str:
+def git_revision(root: Path = REPOSITORY_ROOT) -> str:
     """The checkout's commit (with ``-dirty`` when it has uncommitted changes), or ``unknown``."""
     try:
         rev = subprocess.run(

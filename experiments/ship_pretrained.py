@@ -120,6 +120,7 @@ def model_card(
     data = dict(config.get("data", {}))
     if "splits" in data:  # the run records an absolute path; the card shows it from the repository
         data["splits"] = _from_repository(data["splits"])
+        config = {**config, "data": data}
     lines += [f"- {key}: `{value}`" for key, value in data.items()]
     lines += ["", "## Metrics", ""]
     if evaluation is None:

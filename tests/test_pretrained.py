@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from spiking_attitude import load_checkpoint, models
+from spiking_attitude.provenance import REPOSITORY_ROOT
 from spiking_attitude.train.checkpoint import PRETRAINED_DIR, available_pretrained, read_checkpoint
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -38,8 +39,14 @@ def test_shipped_estimator_loads_by_name_with_its_card_and_metrics(name):
     assert f"`{name}`" in card and record["provenance"]["git_revision"] in card
     assert f"| {name} | {evaluation['attitude_rmse_deg']:.2f} |" in card
     assert f"| mean training label | {reference:.2f} |" in card
+    assert str(REPOSITORY_ROOT) not in card  # data paths are shown from the repository root
+    status = next((line for line in card.splitlines() if line.startswith("**Status.**")), "")
     if evaluation["attitude_rmse_deg"] > 0.9 * reference:  # the card must say so first
-        assert "**Status.** Not yet better than the mean-label predictor" in card
+        assert "attitude" in status.lower() or status.startswith("**Status.** Not yet better"), status
+        assert "not yet better than the mean-label predictor" in status.lower(), status
+    rate, rate_reference = evaluation["rate_rmse_dps"], evaluation["reference"]["rate_rmse_dps"]
+    if rate > 0.9 * rate_reference:
+        assert "rate" in status.lower() or status.startswith("**Status.** Not yet better"), status
 
     model = load_checkpoint(name)
     assert models.count_parameters(model) == models.count_parameters(

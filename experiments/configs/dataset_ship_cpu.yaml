@@ -1,4 +1,4 @@
-# The dataset of the shipped pretrained estimators (vision, vision_snn, speck): what a 2-core CPU
+# The dataset of the shipped pretrained estimator speck (vision and vision_snn: dataset_arena_cpu.yaml): what a 2-core CPU
 # simulates in about ten minutes (4 minutes of flight), at quarter resolution (160x120, the whole field
 # of view), the resolution the CPU-scale training configs read.
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_ship_cpu.yaml --out data/ship_cpu --workers 2

@@ -28,37 +28,48 @@ from spiking_attitude.analysis.cues import (
     ridge_probe,
 )
 from spiking_attitude.data import DataConfig, load_splits
+from spiking_attitude.data.augment import flip_polarity
 from spiking_attitude.data.sequence import SequenceFrames
 from spiking_attitude.errors import InputError
+from spiking_attitude.train.config import OptimSection
 
 OUTPUTS = ("roll", "pitch", "roll_rate", "pitch_rate")
 FAMILIES = {"density": density_features, "polarity_motion": polarity_motion_features}
-SLICE_FRAMES = 100  # the polarity flip is drawn per training slice, as in training
 PENALTIES = tuple(10.0**k for k in range(1, 7))
-LOSS_WEIGHTS = np.array([10.0, 10.0, 1.0, 1.0])  # the paper's: 10 on attitude
+_PAPER = OptimSection()  # the paper's loss weights: 10 on attitude, 1 on rate
+LOSS_WEIGHTS = np.array([_PAPER.attitude_weight] * 2 + [_PAPER.rate_weight] * 2)
+
+Features = dict[str, tuple[np.ndarray, np.ndarray]]  # family -> (features, labels) of a split
 
 
 def _val_loss(result) -> float:
     return float((LOSS_WEIGHTS * result.rmse**2).sum())
 
 
-def _flip_slices(frames: np.ndarray, rng: np.random.Generator, share: float) -> np.ndarray:
+def _flip_slices(frames: np.ndarray, rng: np.random.Generator, config: DataConfig) -> np.ndarray:
+    """The polarity flip as training draws it: per slice of ``slice_frames``, with its probability."""
     out = frames.copy()
-    for start in range(0, len(frames), SLICE_FRAMES):
-        if rng.random() < share:
-            out[start : start + SLICE_FRAMES] = out[start : start + SLICE_FRAMES, ::-1]
+    n = config.slice_frames
+    for start in range(0, len(frames), n):
+        if rng.random() < config.flip_polarity:
+            out[start : start + n] = flip_polarity(out[start : start + n])
     return out
 
 
-def _features(sequences, family, average: int, flip: float, rng) -> tuple[np.ndarray, np.ndarray]:
-    xs, ys = [], []
+def _features(sequences, config: DataConfig, average: int, flip_rng=None) -> Features:
+    """Every family's features of a split, each sequence read once; with ``flip_rng`` the frames
+    are polarity-flipped first, as in training."""
+    xs: dict[str, list[np.ndarray]] = {family: [] for family in FAMILIES}
+    ys = []
     for seq in sequences:
         frames = seq.frames(0, len(seq))
-        if flip > 0:
-            frames = _flip_slices(frames, rng, flip)
-        xs.append(causal_mean(FAMILIES[family](frames), average))
+        if flip_rng is not None:
+            frames = _flip_slices(frames, flip_rng, config)
+        for family, features in FAMILIES.items():
+            xs[family].append(causal_mean(features(frames), average))
         ys.append(seq.labels(0, len(seq)))
-    return np.vstack(xs), np.vstack(ys)
+    labels = np.vstack(ys)
+    return {family: (np.vstack(x), labels) for family, x in xs.items()}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,12 +98,16 @@ def main(argv: list[str] | None = None) -> int:
 
     report = {"splits": str(args.splits), "train_files": len(train), "test_split": args.test_split}
     print(f"{'features':<16} {'polarity flip':<14} {'penalty':<8} " + " ".join(f"{o:>16}" for o in OUTPUTS))
+    val_features = _features(val, config, args.average)
+    test_features = _features(test, config, args.average)
+    train_features = {
+        0.0: _features(train, config, args.average),
+        config.flip_polarity: _features(train, config, args.average, np.random.default_rng(args.seed)),
+    }
     for family in FAMILIES:
-        val_x, val_y = _features(val, family, args.average, 0.0, None)
-        test_x, test_y = _features(test, family, args.average, 0.0, None)
-        for flip in (0.0, 0.5):
-            rng = np.random.default_rng(args.seed)
-            train_x, train_y = _features(train, family, args.average, flip, rng)
+        (val_x, val_y), (test_x, test_y) = val_features[family], test_features[family]
+        for flip, features in train_features.items():
+            train_x, train_y = features[family]
             penalty = min(PENALTIES, key=lambda p: _val_loss(ridge_probe(train_x, train_y, val_x, val_y, p)))
             result = ridge_probe(train_x, train_y, test_x, test_y, penalty)
             cells = [f"{r:.2f} (r={c:+.2f})" for r, c in zip(result.ratio, result.correlation)]

@@ -12,15 +12,13 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1
 names=("$@")
 [ ${#names[@]} -eq 0 ] && names=(vision vision_snn speck)
 
-dataset_of() {  # the dataset each shipped model was trained on
-    case "$1" in
-        vision | vision_snn) echo arena_cpu ;;
-        *) echo ship_cpu ;;
-    esac
+dataset_of() {  # the dataset a training config reads: data/<dataset>/splits.yaml -> <dataset>
+    python -c 'import pathlib, sys, yaml
+print(pathlib.Path(yaml.safe_load(open(sys.argv[1]))["data"]["splits"]).parent.name)' "$1"
 }
 
 for name in "${names[@]}"; do
-    dataset=$(dataset_of "$name")
+    dataset=$(dataset_of "experiments/configs/train_${name}_ship.yaml")
     # Finished files are kept, so this is cheap when the dataset exists.
     spiking-attitude simulate-dataset --config "experiments/configs/dataset_${dataset}.yaml" \
         --out "data/${dataset}" --workers 2

@@ -4,6 +4,7 @@ Stages, each timed and shown with its progress bar, everything under ``out``::
 
     out/data/        the simulated flights (train, val, test) and their splits.yaml / manifest.json
     out/train.yaml   the training config actually used (train_demo.yaml + the data's splits)
+    out/eval_init/   with ``model.init``: the starting weights evaluated on the test flight
     out/run/         the training run (checkpoints, metrics.csv)
     out/eval/        metrics.json, predictions.npz and the figures of the test flight
     out/summary.md   metrics against the mean-label reference, timings, targets, deviations
@@ -15,6 +16,9 @@ Design choices:
   the resolution the model reads (the demo model reads quarter resolution): the simulator's
   resolution is the DVXplorer's pixel enabling, so this is the same data as subsampling a
   half-resolution file, for a quarter of the rendering work.
+- When the training config starts from other weights (``model.init``, e.g. the shipped ``vision``),
+  those weights are evaluated on the test flight before training, so the summary shows what the
+  demo's training added and a fine-tune is never mistaken for learning from scratch.
 - ``quick`` runs the same code on a dataset cut to a few seconds per split and a few training steps,
   so the test suite exercises exactly the demo's path.
 - Rerunning into the same folder reuses simulated files (the generator skips finished ones) and
@@ -109,16 +113,30 @@ def run_demo(
     model = _read_yaml(train_yaml).get("model", {})
     resolution = (model.get("options") or {}).get("resolution", "half")
 
-    _say(f"[1/4] simulating the demo flights ({dataset_yaml.name}, {resolution}) into {out / 'data'}")
+    stages = 5 if model.get("init") else 4
+    _say(f"[1/{stages}] simulating the demo flights ({dataset_yaml.name}, {resolution}) into {out / 'data'}")
     t = time.perf_counter()
     dataset = dataset_config(dataset_yaml, resolution, quick)
     generate_dataset(dataset, out / "data", workers=workers, progress=True)
     timings["simulate_s"] = time.perf_counter() - t
 
-    _say(f"[2/4] training a {model.get('name')} estimator ({train_yaml.name}) into {out / 'run'}")
-    t = time.perf_counter()
     config_path = training_config(train_yaml, out / "data" / "splits.yaml", out, quick)
     config = load_config(config_path)
+    test = [str(spec.path) for spec in load_splits(out / "data" / "splits.yaml").get("test", [])]
+    initial = None
+    stage = 2
+    if config.model.init is not None:
+        _say(
+            f"[{stage}/{stages}] evaluating the starting weights {config.model.init} into {out / 'eval_init'}"
+        )
+        t = time.perf_counter()
+        initial = evaluate_checkpoint(config.model.init, test, out / "eval_init", threads=threads)
+        timings["evaluate_init_s"] = time.perf_counter() - t
+        stage += 1
+
+    verb = "fine-tuning" if config.model.init is not None else "training"
+    _say(f"[{stage}/{stages}] {verb} a {config.model.name} estimator ({train_yaml.name}) into {out / 'run'}")
+    t = time.perf_counter()
     threads_before = torch.get_num_threads()
     if threads is not None:
         torch.set_num_threads(threads)
@@ -130,21 +148,27 @@ def run_demo(
         raise KeyboardInterrupt
     timings["train_s"] = time.perf_counter() - t
 
-    test = [str(spec.path) for spec in load_splits(out / "data" / "splits.yaml").get("test", [])]
     checkpoint = result.best or result.last
-    _say(f"[3/4] evaluating {checkpoint.name} on the test flight(s) into {out / 'eval'}")
+    _say(f"[{stage + 1}/{stages}] evaluating {checkpoint.name} on the test flight(s) into {out / 'eval'}")
     t = time.perf_counter()
     metrics = evaluate_checkpoint(checkpoint, test, out / "eval", threads=threads)
     timings["evaluate_s"] = time.perf_counter() - t
 
-    _say(f"[4/4] writing {out / 'summary.md'}")
+    _say(f"[{stages}/{stages}] writing {out / 'summary.md'}")
     timings["total_s"] = time.perf_counter() - started
-    summary = _summary(out, config, result, metrics, timings, quick, threads)
-    _write_summary(out, summary, metrics, config)
+    summary = _summary(out, config, result, metrics, timings, quick, threads, initial)
+    _write_summary(out, summary, metrics, config, initial)
     return summary
 
 
-def _summary(out, config, result, metrics, timings, quick, threads) -> dict[str, Any]:
+def _figures(metrics: dict[str, Any]) -> dict[str, Any]:
+    return {
+        key: metrics[key]
+        for key in ("attitude_rmse_deg", "attitude_masd_deg", "rate_rmse_dps", "rate_masd_dps")
+    }
+
+
+def _summary(out, config, result, metrics, timings, quick, threads, initial=None) -> dict[str, Any]:
     import torch
 
     from spiking_attitude.evaluate.summary import attitude_ratio
@@ -170,11 +194,16 @@ def _summary(out, config, result, metrics, timings, quick, threads) -> dict[str,
             "attitude_ratio_found": ratio,
             "attitude_ratio_met": good_enough,
         },
-        "metrics": {
-            key: metrics[key]
-            for key in ("attitude_rmse_deg", "attitude_masd_deg", "rate_rmse_dps", "rate_masd_dps")
-        },
+        "metrics": _figures(metrics),
         "reference": {key: metrics["reference"][key] for key in ("attitude_rmse_deg", "rate_rmse_dps")},
+        "initial": None
+        if initial is None
+        else {
+            "checkpoint": config.model.init,
+            "metrics": _figures(initial),
+            # against this demo's mean training label, the reference the target is judged by
+            "attitude_ratio": initial["attitude_rmse_deg"] / ref["attitude_rmse_deg"],
+        },
         "train_steps": result.progress.step,
         "train_frames": result.progress.frames_seen,
         "machine": {
@@ -200,6 +229,12 @@ def _deviations(config, summary: dict[str, Any]) -> list[str]:
         f"- {summary['train_frames']} training frames ({summary['train_frames'] / 12000:.1f} min of flight, "
         f"{summary['train_steps']} steps of {o.batch_size} slices): a few minutes of data and training."
     )
+    if config.model.init is not None:
+        lines.append(
+            f"- Fine-tuned from `{config.model.init}` (its weights, a fresh optimiser) instead of trained "
+            "from scratch: from scratch, a budget of minutes does not beat the mean-label predictor "
+            "(`train_demo.yaml`; see the README)."
+        )
     if o.lr != 1e-4:
         lines.append(
             f"- Adam with learning rate {o.lr:g} instead of 1e-4: the paper's rate learns too slowly "
@@ -208,7 +243,26 @@ def _deviations(config, summary: dict[str, Any]) -> list[str]:
     return lines
 
 
-def _write_summary(out: Path, summary: dict[str, Any], metrics: dict[str, Any], config) -> None:
+def _starting_point(summary: dict[str, Any], initial: dict[str, Any] | None) -> list[str]:
+    """Markdown lines on the weights the training started from (nothing when from scratch)."""
+    if initial is None:
+        return []
+    from spiking_attitude.evaluate.summary import metrics_table
+
+    start = summary["initial"]
+    return [
+        "## Starting point",
+        "",
+        f"The training started from `{start['checkpoint']}`. Those weights on the same test flight, before "
+        f"this demo's training (attitude ratio {start['attitude_ratio']:.2f} against this demo's "
+        "mean training label; the table's reference row uses the mean label of their own training set):",
+        "",
+        metrics_table(initial, start["checkpoint"]),
+        "",
+    ]
+
+
+def _write_summary(out: Path, summary: dict[str, Any], metrics: dict[str, Any], config, initial=None) -> None:
     from spiking_attitude.evaluate.report import write_json
     from spiking_attitude.evaluate.summary import metrics_table
     from spiking_attitude.train.run_dir import write_text_atomic
@@ -232,12 +286,15 @@ def _write_summary(out: Path, summary: dict[str, Any], metrics: dict[str, Any], 
         "Delay: the shift of the prediction that maximises its Pearson correlation with the label "
         "(positive: the prediction lags).",
         "",
+        *_starting_point(summary, initial),
         "## Targets",
         "",
         f"- Time: {t['total_s']:.0f} s in total (target under {targets['time_s']:.0f} s): "
         f"{'met' if targets['time_met'] else 'NOT met'}. Simulation {t['simulate_s']:.0f} s, training "
         f"{t['train_s']:.0f} s ({summary['train_steps']} steps, {summary['train_frames']} frames), "
-        f"evaluation and figures {t['evaluate_s']:.0f} s; {summary['machine']['cpus']} CPUs, "
+        f"evaluation and figures {t['evaluate_s']:.0f} s"
+        + (f" (and {t['evaluate_init_s']:.0f} s for the starting weights)" if "evaluate_init_s" in t else "")
+        + f"; {summary['machine']['cpus']} CPUs, "
         f"{summary['machine']['torch_threads']} torch threads.",
         f"- Attitude RMSE at most {targets['attitude_ratio']:.0%} of the mean-label reference's: "
         + (

@@ -47,3 +47,24 @@ def test_quick_demo_writes_everything(tmp_path, capsys):
     again = json.loads((out / "summary.json").read_text())
     assert again["train_steps"] == 20
     assert again["timings_s"]["simulate_s"] < summary["timings_s"]["simulate_s"]
+
+
+@pytest.mark.slow
+def test_quick_demo_as_a_fine_tune_evaluates_the_starting_weights_first(tmp_path):
+    """With ``model.init`` the summary holds the starting weights' figures on the same test flight,
+    computed by a separate evaluation (eval_init/), and says the run was a fine-tune."""
+    out = tmp_path / "demo"
+    config = CONFIGS / "train_demo_finetune.yaml"
+    assert main(["demo", "--out", str(out), "--quick", "--threads", "1", "--train-config", str(config)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "evaluate_init_s" in summary["timings_s"]
+    initial = json.loads((out / "eval_init" / "metrics.json").read_text())
+    after = json.loads((out / "eval" / "metrics.json").read_text())
+    assert summary["initial"]["checkpoint"] == "vision"
+    assert summary["initial"]["metrics"]["attitude_rmse_deg"] == initial["attitude_rmse_deg"]
+    assert summary["initial"]["attitude_ratio"] == pytest.approx(
+        initial["attitude_rmse_deg"] / after["reference"]["attitude_rmse_deg"]
+    )
+    text = (out / "summary.md").read_text()
+    assert "## Starting point" in text and "| vision vs fc |" in text
+    assert "Fine-tuned from `vision`" in text

@@ -182,6 +182,73 @@ def test_run_directory_records_config_provenance_log_and_label_mean(tmp_path, fi
     assert record["data"]["n_frames"] == seq.n_frames
 
 
+def test_init_starts_from_the_given_weights_and_resume_keeps_its_own(tmp_path, files):
+    """``model.init`` (a path relative to the config's folder) loads the weights only: a fresh
+    optimiser at step 0. With a learning rate of 1e-12 the fine-tuned weights stay those of the
+    source run, and differ from a run without init, so dropping the load fails this test."""
+    train(load_config(make_config(tmp_path, files, "source.yaml", optim__max_steps=6)), tmp_path / "source")
+    source = weights(tmp_path / "source" / "last.pt")
+    tuned_cfg = make_config(
+        tmp_path, files, "tuned.yaml", optim__max_steps=2, optim__lr=1e-12, model__init="source/last.pt"
+    )
+    config = load_config(tuned_cfg)
+    assert config.model.init == str(tmp_path / "source" / "last.pt")
+    result = train(config, tmp_path / "tuned")
+    assert result.progress.step == 2
+    tuned = weights(tmp_path / "tuned" / "last.pt")
+    fresh_cfg = make_config(tmp_path, files, "fresh.yaml", optim__max_steps=2, optim__lr=1e-12)
+    train(load_config(fresh_cfg), tmp_path / "fresh")
+    fresh = weights(tmp_path / "fresh" / "last.pt")
+    for key, value in source["state_dict"].items():
+        torch.testing.assert_close(tuned["state_dict"][key], value, atol=1e-9, rtol=0)
+    assert any(not torch.allclose(fresh["state_dict"][k], v) for k, v in source["state_dict"].items())
+
+    # resuming continues from the run's own last.pt (not from the init weights again): a fine-tune
+    # stopped at step 2 and resumed to 4 equals the uninterrupted one
+    def tuning(name: str, steps: int) -> Path:
+        return make_config(tmp_path, files, name, optim__max_steps=steps, model__init="source/last.pt")
+
+    train(load_config(tuning("t4.yaml", 4)), tmp_path / "t4")
+    train(load_config(tuning("t2.yaml", 2)), tmp_path / "t2")
+    train(load_config(tuning("t4.yaml", 4)), tmp_path / "t2", resume=True)
+    assert_same_training_state(weights(tmp_path / "t4" / "last.pt"), weights(tmp_path / "t2" / "last.pt"))
+
+
+def test_resume_of_a_run_started_before_a_null_default_field_existed(tmp_path, files):
+    """A run whose config.yaml predates ``model.init`` resumes; a real change there still refuses."""
+    config = load_config(make_config(tmp_path, files, optim__max_steps=3))
+    train(config, tmp_path / "run")
+    recorded = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert recorded["model"].pop("init") is None
+    (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump(recorded))
+    longer = load_config(make_config(tmp_path, files, "longer.yaml", optim__max_steps=4))
+    assert train(longer, tmp_path / "run", resume=True).progress.step == 4
+    source = tmp_path / "run" / "last.pt"
+    inited = load_config(
+        make_config(tmp_path, files, "init.yaml", optim__max_steps=5, model__init=str(source))
+    )
+    with pytest.raises(InputError, match=r"field 'model\.init': expected the value the run"):
+        train(inited, tmp_path / "run", resume=True)
+
+
+def test_init_of_another_model_is_refused_before_work(tmp_path, files):
+    train(load_config(make_config(tmp_path, files, "source.yaml", optim__max_steps=2)), tmp_path / "source")
+    other = make_config(
+        tmp_path,
+        files,
+        "other.yaml",
+        model__options={"resolution": "quarter", "crop": [48, 32]},
+        model__init="source/last.pt",
+    )
+    with pytest.raises(
+        InputError, match=r"other\.yaml: field 'model\.init': expected a checkpoint of the config's model"
+    ):
+        load_config(other)
+    missing = make_config(tmp_path, files, "missing.yaml", model__init="nowhere/last.pt")
+    with pytest.raises(InputError, match=r"field 'model\.init': expected a checkpoint file or a pretrained"):
+        load_config(missing)
+
+
 def test_run_directory_guards(tmp_path, files):
     config = load_config(make_config(tmp_path, files, optim__max_steps=3))
     train(config, tmp_path / "run")

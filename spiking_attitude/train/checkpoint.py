@@ -136,6 +136,11 @@ def _is_bare_name(text: str) -> bool:
     return os.sep not in text and "/" not in text and not text.endswith(".pt")
 
 
+def is_pretrained_name(text: str) -> bool:
+    """Whether ``text`` names a shipped pretrained estimator rather than a file path."""
+    return _is_bare_name(text) and not Path(text).is_file() and (PRETRAINED_DIR / f"{text}.pt").is_file()
+
+
 def resolve_checkpoint(path_or_name: str | os.PathLike[str]) -> Path:
     """An existing checkpoint file: the path itself, or the shipped pretrained file of that name."""
     path = Path(path_or_name)

@@ -2,7 +2,7 @@
 
 A config file has four sections (every field has a default except ``model.name`` and the data)::
 
-    model:      name, options                       -> spiking_attitude.models.build(name, **options)
+    model:      name, options, init                 -> spiking_attitude.models.build(name, **options)
     data:       manifest or train/val file lists, and the fields of spiking_attitude.data.DataConfig
     optim:      lr, batch_size, epochs / max_steps, loss weights, gradient clipping
     run:        seed, device, amp, num_workers, logging, checkpoint and validation cadence
@@ -33,10 +33,17 @@ from spiking_attitude.train.schema import from_mapping, to_plain
 
 @dataclass(frozen=True)
 class ModelSection:
-    """Which estimator: a registered name and the builder's keyword options."""
+    """Which estimator: a registered name, the builder's keyword options, and optional initial weights.
+
+    ``init`` names a checkpoint file or a shipped pretrained estimator whose weights start the run
+    (fine-tuning, e.g. a shipped ``vision`` adapted to a new scene). It must record the same variant
+    and options; only the weights are taken (a fresh optimiser, step 0), and a resumed run ignores it
+    because ``last.pt`` already holds the weights.
+    """
 
     name: str
     options: dict[str, Any] = field(default_factory=dict)
+    init: str | None = None
 
 
 @dataclass(frozen=True)
@@ -162,6 +169,7 @@ def validate_values(config: TrainConfig) -> TrainConfig:
                 src, "run.tensorboard", "the tensorboard package (pip install tensorboard) or false"
             ) from None
     _validate_model(config)
+    _validate_init(config)
     return config
 
 
@@ -179,6 +187,27 @@ def _validate_model(config: TrainConfig) -> None:
             )
 
 
+def _validate_init(config: TrainConfig) -> None:
+    """``model.init`` must be a readable checkpoint of the config's variant and options."""
+    init = config.model.init
+    if init is None:
+        return
+    from spiking_attitude import models
+    from spiking_attitude.train.checkpoint import read_checkpoint
+
+    try:
+        record = read_checkpoint(init)
+    except InputError as err:
+        raise InputError(
+            config.source, "model.init", "a checkpoint file or a pretrained estimator name", str(err)
+        ) from None
+    wanted = models.build(config.model.name, **config.model.options).spec.to_dict()
+    if record["model"] != wanted:
+        raise InputError(
+            config.source, "model.init", f"a checkpoint of the config's model {wanted}", repr(record["model"])
+        )
+
+
 def parse_config(data: Any, source: str | os.PathLike[str] | None = None) -> TrainConfig:
     """A validated :class:`TrainConfig` from already-parsed YAML data."""
     src = None if source is None else str(source)
@@ -191,7 +220,23 @@ def parse_config(data: Any, source: str | os.PathLike[str] | None = None) -> Tra
     from spiking_attitude.train.data_setup import validate_data_section
 
     config = replace(config, data=validate_data_section(config.data, config))
+    config = _resolve_init(config)
     return validate_values(config)
+
+
+def _resolve_init(config: TrainConfig) -> TrainConfig:
+    """``model.init`` as an absolute path when it is a path (relative to the config's folder)."""
+    init = config.model.init
+    if init is None:
+        return config
+    from spiking_attitude.train.checkpoint import is_pretrained_name
+
+    if is_pretrained_name(init):
+        return config
+    base = Path(config.source).resolve().parent if config.source else Path.cwd()
+    path = Path(init).expanduser()
+    resolved = str(path if path.is_absolute() else (base / path).resolve())
+    return replace(config, model=replace(config.model, init=resolved))
 
 
 def load_config(path: str | os.PathLike[str], check_data_files: bool = True) -> TrainConfig:

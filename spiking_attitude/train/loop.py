@@ -224,6 +224,10 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> TrainRe
                 f"a checkpoint of the config's model {model_record(model)}",
                 repr(record["model"]),
             )
+        if record is None and config.model.init is not None:
+            # the config check matched the variant and options; strict catches anything else
+            model.load_state_dict(read_checkpoint(config.model.init)["state_dict"], strict=True)
+            _say(f"train: initial weights from {config.model.init}")
         model = model.to(device)
         data = build_training_data(config, info, expected_frame_shape=tuple(model.input_shape))
         return Trainer(config, out, model, data, info, device, provenance(), record).run()

@@ -79,11 +79,17 @@ def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
 
 
 def config_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
-    """(field, old, new) for every field that differs and may not change on resume."""
+    """(field, old, new) for every field that differs and may not change on resume.
+
+    A field absent from ``old`` and null in ``new`` is no difference: it was added to the schema
+    after the run started, with a default that leaves the recipe as it was (e.g. ``model.init``).
+    """
     a, b = _flatten(old), _flatten(new)
     diffs = []
     for key in sorted(set(a) | set(b)):
         if key in RESUMABLE_CHANGES:
+            continue
+        if key not in a and b[key] is None:
             continue
         if a.get(key, "<absent>") != b.get(key, "<absent>"):
             diffs.append((key, a.get(key, "<absent>"), b.get(key, "<absent>")))

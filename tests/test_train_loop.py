@@ -195,6 +195,13 @@ def test_init_starts_from_the_given_weights_and_resume_keeps_its_own(tmp_path, f
     assert config.model.init == str(tmp_path / "source" / "last.pt")
     result = train(config, tmp_path / "tuned")
     assert result.progress.step == 2
+    import hashlib
+
+    started_from = json.loads((tmp_path / "tuned" / "provenance.json").read_text())["init"]
+    assert (
+        started_from["sha256"] == hashlib.sha256((tmp_path / "source" / "last.pt").read_bytes()).hexdigest()
+    )
+    assert started_from["step"] == 6
     tuned = weights(tmp_path / "tuned" / "last.pt")
     fresh_cfg = make_config(tmp_path, files, "fresh.yaml", optim__max_steps=2, optim__lr=1e-12)
     train(load_config(fresh_cfg), tmp_path / "fresh")

@@ -183,6 +183,26 @@ def read_checkpoint(path_or_name: str | os.PathLike[str], map_location: Any = "c
     return record
 
 
+def origin(record: Mapping[str, Any]) -> dict[str, Any]:
+    """Where a read checkpoint's weights came from: its file, SHA-256, step and git revision.
+
+    A run started from it (``model.init``) records this, so the run can be traced to the exact
+    starting weights even after a shipped estimator of the same name is replaced.
+    """
+    import hashlib
+
+    path = Path(record["_path"])
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    progress = record.get("progress") or {}
+    prov = record.get("provenance") or {}
+    return {
+        "checkpoint": str(path),
+        "sha256": digest,
+        "step": progress.get("step"),
+        "git_revision": prov.get("git_revision"),
+    }
+
+
 def _first(keys: list[str], n: int = 3) -> str:
     shown = ", ".join(keys[:n])
     return shown + (f" and {len(keys) - n} more" if len(keys) > n else "")

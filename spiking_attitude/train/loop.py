@@ -35,7 +35,7 @@ from typing import Any
 import torch
 
 from spiking_attitude.errors import InputError
-from spiking_attitude.train.checkpoint import model_record, read_checkpoint, save_checkpoint
+from spiking_attitude.train.checkpoint import model_record, origin, read_checkpoint, save_checkpoint
 from spiking_attitude.train.config import TrainConfig
 from spiking_attitude.train.distributed import (
     DistInfo,
@@ -224,13 +224,16 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> TrainRe
                 f"a checkpoint of the config's model {model_record(model)}",
                 repr(record["model"]),
             )
+        prov = provenance()
         if record is None and config.model.init is not None:
+            start = read_checkpoint(config.model.init)
             # the config check matched the variant and options; strict catches anything else
-            model.load_state_dict(read_checkpoint(config.model.init)["state_dict"], strict=True)
+            model.load_state_dict(start["state_dict"], strict=True)
+            prov["init"] = origin(start)
             _say(f"train: initial weights from {config.model.init}")
         model = model.to(device)
         data = build_training_data(config, info, expected_frame_shape=tuple(model.input_shape))
-        return Trainer(config, out, model, data, info, device, provenance(), record).run()
+        return Trainer(config, out, model, data, info, device, prov, record).run()
     finally:
         torch.set_num_threads(threads_before)
         teardown_distributed(info)

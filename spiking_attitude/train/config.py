@@ -1,10 +1,11 @@
 """The training config: YAML -> typed, validated dataclasses, before any work starts.
 
-A config file has four sections (every field has a default except ``model.name`` and the data)::
+A config file has five sections (every field has a default except ``model.name`` and the data)::
 
     model:      name, options, init                 -> spiking_attitude.models.build(name, **options)
     data:       manifest or train/val file lists, and the fields of spiking_attitude.data.DataConfig
     optim:      lr, batch_size, epochs / max_steps, loss weights, gradient clipping
+    validation: enabled, every_steps, max_frames
     run:        seed, device, amp, num_workers, logging, checkpoint and validation cadence
 
 Design choices:

@@ -37,7 +37,7 @@ def test_dataset_config_parses_and_documents_its_output_folder(path):
 def test_training_config_reads_a_generated_dataset(path, dataset_names):
     data = yaml.safe_load(path.read_text(encoding="utf-8"))["data"]
     splits = (path.parent / data["splits"]).resolve()
-    if path.name == "train_demo.yaml":  # the flights `spiking-attitude demo --out demo_run` simulates
+    if path.name.startswith("train_demo"):  # the flights `spiking-attitude demo --out demo_run` simulates
         assert splits == ROOT / "demo_run" / "data" / "splits.yaml"
         return
     assert splits.name == "splits.yaml" and splits.parent.parent == ROOT / "data"

@@ -182,6 +182,24 @@ def test_dataset_generation_simulates_a_changed_flight_again(tmp_path):
     assert again["splits"]["test"][0].get("reused")
 
 
+@pytest.mark.parametrize("change", [{"dvs": {"refractory_us": 50.0}}, {"stepping": {"max_change": 0.25}}])
+def test_dataset_generation_simulates_a_changed_event_model_again(tmp_path, change):
+    """A file is reused only for the same event model: other DVS or stepping parameters re-simulate."""
+    splits = {"test": [{"scene": "poster", "duration_s": 0.1, "seeds": [1]}]}
+    first = parse_config({"name": "tiny", "resolution": "quarter", "splits": splits}, "tiny.yaml")
+    generate_dataset(first, tmp_path / "ds", workers=1, progress=False)
+    second = parse_config({"name": "tiny", "resolution": "quarter", "splits": splits, **change}, "tiny.yaml")
+    (entry_,) = read_manifest(generate_dataset(second, tmp_path / "ds", workers=1, progress=False))["splits"][
+        "test"
+    ]
+    assert not entry_.get("reused")
+    ((section, values),) = change.items()
+    stored = json.loads(read_recording(entry_["path"]).attrs[f"{section}_params"])
+    assert all(stored[k] == v for k, v in values.items())
+    again = read_manifest(generate_dataset(second, tmp_path / "ds", workers=1, progress=False))
+    assert again["splits"]["test"][0].get("reused")
+
+
 def entry(**kw):
     return {"splits": {"train": [{"scene": "arena", "duration_s": 1, "seeds": [1], **kw}]}}
 

@@ -294,11 +294,12 @@ def _existing(path: Path, job: SequenceJob, config: DatasetConfig, flight) -> di
     """The manifest entry of an already simulated, matching file (else None); ``flight`` is the
     dataset's parsed :class:`~spiking_attitude.sim.flight.FlightConfig`."""
     from spiking_attitude.events import RecordingFile
-    from spiking_attitude.sim.simulate import SIMULATOR_VERSION, flight_identity
+    from spiking_attitude.sim.simulate import SIMULATOR_VERSION, event_model_identity, flight_identity
 
     if not path.is_file():
         return None
     identity = flight_identity(_envelope_for(job, config.scene_seed, config.source), flight, config.blur_px)
+    identity.update(event_model_identity(config.dvs, config.stepping))
     try:
         with RecordingFile(path) as rec:
             a = rec.attrs

@@ -120,8 +120,7 @@ def simulate_sequence(
         "simulator": "spiking_attitude.sim",
         "simulator_version": SIMULATOR_VERSION,
         "package_version": __version__,
-        "dvs_params": json.dumps(sim.params.as_dict(), sort_keys=True),
-        "stepping_params": json.dumps(sim.stepping.as_dict(), sort_keys=True),
+        **event_model_identity(sim.params, sim.stepping),
         **flight_identity(envelope, config, blur_px),
         "motor_positions": np.asarray(config.quadrotor.motor_positions, dtype=np.float64),
         **flight.attrs(),
@@ -147,6 +146,15 @@ def simulate_sequence(
     if not report:
         return out_path
     return SequenceReport(out_path, float(duration_s), n_events, seconds, _camera_report(sim.stats))
+
+
+def event_model_identity(dvs: DvsParams, stepping: SteppingParams) -> dict[str, str]:
+    """The file attributes that say which event model made a sequence (DVS and stepping
+    parameters): written with the file and compared before ``simulate-dataset`` reuses one."""
+    return {
+        "dvs_params": json.dumps(dvs.as_dict(), sort_keys=True),
+        "stepping_params": json.dumps(stepping.as_dict(), sort_keys=True),
+    }
 
 
 def flight_identity(envelope: FlightEnvelope, config: FlightConfig, blur_px: float) -> dict[str, Any]:

@@ -97,7 +97,8 @@ def run_demo(
     workers: int = 2,
     threads: int | None = None,
 ) -> dict[str, Any]:
-    """Run the four stages into ``out``; returns the summary (also written as summary.json / .md)."""
+    """Run the stages into ``out`` (four; five when fine-tuning); returns the summary (also written
+    as summary.json / .md)."""
     import torch
 
     from spiking_attitude.data import load_splits
@@ -113,8 +114,14 @@ def run_demo(
     model = _read_yaml(train_yaml).get("model", {})
     resolution = (model.get("options") or {}).get("resolution", "half")
 
-    stages = 5 if model.get("init") else 4
-    _say(f"[1/{stages}] simulating the demo flights ({dataset_yaml.name}, {resolution}) into {out / 'data'}")
+    fine_tune = bool(model.get("init"))  # the written train.yaml changes only data.splits
+    stages = 5 if fine_tune else 4
+    numbers = iter(range(1, stages + 1))
+
+    def stage() -> str:
+        return f"[{next(numbers)}/{stages}]"
+
+    _say(f"{stage()} simulating the demo flights ({dataset_yaml.name}, {resolution}) into {out / 'data'}")
     t = time.perf_counter()
     dataset = dataset_config(dataset_yaml, resolution, quick)
     generate_dataset(dataset, out / "data", workers=workers, progress=True)
@@ -124,18 +131,14 @@ def run_demo(
     config = load_config(config_path)
     test = [str(spec.path) for spec in load_splits(out / "data" / "splits.yaml").get("test", [])]
     initial = None
-    stage = 2
-    if config.model.init is not None:
-        _say(
-            f"[{stage}/{stages}] evaluating the starting weights {config.model.init} into {out / 'eval_init'}"
-        )
+    if fine_tune:
+        _say(f"{stage()} evaluating the starting weights {config.model.init} into {out / 'eval_init'}")
         t = time.perf_counter()
         initial = evaluate_checkpoint(config.model.init, test, out / "eval_init", threads=threads)
         timings["evaluate_init_s"] = time.perf_counter() - t
-        stage += 1
 
-    verb = "fine-tuning" if config.model.init is not None else "training"
-    _say(f"[{stage}/{stages}] {verb} a {config.model.name} estimator ({train_yaml.name}) into {out / 'run'}")
+    verb = "fine-tuning" if fine_tune else "training"
+    _say(f"{stage()} {verb} a {config.model.name} estimator ({train_yaml.name}) into {out / 'run'}")
     t = time.perf_counter()
     threads_before = torch.get_num_threads()
     if threads is not None:
@@ -149,12 +152,12 @@ def run_demo(
     timings["train_s"] = time.perf_counter() - t
 
     checkpoint = result.best or result.last
-    _say(f"[{stage + 1}/{stages}] evaluating {checkpoint.name} on the test flight(s) into {out / 'eval'}")
+    _say(f"{stage()} evaluating {checkpoint.name} on the test flight(s) into {out / 'eval'}")
     t = time.perf_counter()
     metrics = evaluate_checkpoint(checkpoint, test, out / "eval", threads=threads)
     timings["evaluate_s"] = time.perf_counter() - t
 
-    _say(f"[{stages}/{stages}] writing {out / 'summary.md'}")
+    _say(f"{stage()} writing {out / 'summary.md'}")
     timings["total_s"] = time.perf_counter() - started
     summary = _summary(out, config, result, metrics, timings, quick, threads, initial)
     _write_summary(out, summary, metrics, config, initial)

@@ -137,8 +137,8 @@ def _is_bare_name(text: str) -> bool:
 
 
 def is_pretrained_name(text: str) -> bool:
-    """Whether ``text`` names a shipped pretrained estimator rather than a file path."""
-    return _is_bare_name(text) and not Path(text).is_file() and (PRETRAINED_DIR / f"{text}.pt").is_file()
+    """Whether ``text`` names a shipped pretrained estimator (a bare name with a shipped file)."""
+    return _is_bare_name(text) and (PRETRAINED_DIR / f"{text}.pt").is_file()
 
 
 def resolve_checkpoint(path_or_name: str | os.PathLike[str]) -> Path:
@@ -147,10 +147,9 @@ def resolve_checkpoint(path_or_name: str | os.PathLike[str]) -> Path:
     if path.is_file():
         return path
     text = str(path_or_name)
+    if is_pretrained_name(text):
+        return PRETRAINED_DIR / f"{text}.pt"
     if _is_bare_name(text):
-        shipped = PRETRAINED_DIR / f"{text}.pt"
-        if shipped.is_file():
-            return shipped
         names = ", ".join(available_pretrained()) or "none shipped in this installation"
         raise InputError(text, None, f"a checkpoint file or a pretrained estimator name ({names})")
     raise InputError(path, None, "an existing checkpoint file (.pt)", found="no such file")

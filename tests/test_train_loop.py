@@ -221,21 +221,28 @@ def test_init_starts_from_the_given_weights_and_resume_keeps_its_own(tmp_path, f
     assert_same_training_state(weights(tmp_path / "t4" / "last.pt"), weights(tmp_path / "t2" / "last.pt"))
 
 
-def test_resume_of_a_run_started_before_a_null_default_field_existed(tmp_path, files):
-    """A run whose config.yaml predates ``model.init`` resumes; a real change there still refuses."""
+def test_resume_of_a_run_started_before_a_field_existed(tmp_path, files):
+    """A run whose config.yaml predates fields (here ``model.init``, ``optim.weight_decay`` and
+    ``data.flip_up_down``) resumes while they keep their defaults; a real change there still refuses."""
     config = load_config(make_config(tmp_path, files, optim__max_steps=3))
     train(config, tmp_path / "run")
     recorded = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
     assert recorded["model"].pop("init") is None
+    assert recorded["optim"].pop("weight_decay") == 0.0
+    assert recorded["data"].pop("flip_up_down") == 0.5
     (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump(recorded))
     longer = load_config(make_config(tmp_path, files, "longer.yaml", optim__max_steps=4))
     assert train(longer, tmp_path / "run", resume=True).progress.step == 4
     source = tmp_path / "run" / "last.pt"
-    inited = load_config(
-        make_config(tmp_path, files, "init.yaml", optim__max_steps=5, model__init=str(source))
-    )
-    with pytest.raises(InputError, match=r"field 'model\.init': expected the value the run"):
-        train(inited, tmp_path / "run", resume=True)
+    changed = {
+        "model.init": dict(model__init=str(source)),
+        "optim.weight_decay": dict(optim__weight_decay=0.01),
+        "data.flip_up_down": dict(data__flip_up_down=0.0),
+    }
+    for field, override in changed.items():
+        path = make_config(tmp_path, files, f"{field}.yaml", optim__max_steps=5, **override)
+        with pytest.raises(InputError, match=rf"field '{re.escape(field)}': expected the value the run"):
+            train(load_config(path), tmp_path / "run", resume=True)
 
 
 def test_init_of_another_model_is_refused_before_work(tmp_path, files):

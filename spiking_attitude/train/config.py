@@ -29,7 +29,7 @@ from typing import Any, Literal
 import yaml
 
 from spiking_attitude.errors import InputError
-from spiking_attitude.train.schema import from_mapping, to_plain
+from spiking_attitude.train.schema import from_mapping, schema_defaults, to_plain
 
 
 @dataclass(frozen=True)
@@ -102,6 +102,15 @@ class TrainConfig:
         plain = to_plain(self)
         plain.pop("source", None)
         return plain
+
+
+def config_defaults() -> dict[str, Any]:
+    """Dotted field path -> default of every config field that has one (the ``data`` fields included)."""
+    from spiking_attitude.data import DataConfig
+
+    defaults = schema_defaults(TrainConfig)
+    defaults.pop("source", None)
+    return {**defaults, **schema_defaults(DataConfig, "data")}
 
 
 def _check(condition: bool, source: str | None, field_name: str, expected: str, found: Any) -> None:

@@ -36,7 +36,7 @@ import torch
 
 from spiking_attitude.errors import InputError
 from spiking_attitude.train.checkpoint import model_record, origin, read_checkpoint, save_checkpoint
-from spiking_attitude.train.config import TrainConfig
+from spiking_attitude.train.config import TrainConfig, config_defaults
 from spiking_attitude.train.distributed import (
     DistInfo,
     any_rank,
@@ -205,7 +205,7 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> TrainRe
     out = Path(out)
     # Checks that read nothing heavy come first: the device, the run directory and its config.
     first_device = resolve_device(config.run.device, DistInfo(), config.source)
-    prepare_run_dir(out, config.to_plain(), resume, config.source)
+    prepare_run_dir(out, config.to_plain(), resume, config.source, config_defaults())
     info = setup_distributed(first_device)
     threads_before = torch.get_num_threads()
     if config.run.threads is not None:  # restored below: no global side effect beyond this call

@@ -78,26 +78,40 @@ def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix: data}
 
 
-def config_differences(old: Mapping[str, Any], new: Mapping[str, Any]) -> list[tuple[str, Any, Any]]:
+def config_differences(
+    old: Mapping[str, Any], new: Mapping[str, Any], defaults: Mapping[str, Any] | None = None
+) -> list[tuple[str, Any, Any]]:
     """(field, old, new) for every field that differs and may not change on resume.
 
-    A field absent from ``old`` and null in ``new`` is no difference: it was added to the schema
-    after the run started, with a default that leaves the recipe as it was (e.g. ``model.init``).
+    A field absent from ``old`` whose value in ``new`` is its schema default (``defaults``, dotted
+    paths) is no difference: it was added to the schema after the run started, and a field added
+    later defaults to what the code did before (e.g. ``model.init: null``, ``run.tensorboard: false``).
     """
     a, b = _flatten(old), _flatten(new)
+    defaults = defaults or {}
     diffs = []
     for key in sorted(set(a) | set(b)):
         if key in RESUMABLE_CHANGES:
             continue
-        if key not in a and b[key] is None:
+        if key not in a and key in b and key in defaults and b[key] == defaults[key]:
             continue
         if a.get(key, "<absent>") != b.get(key, "<absent>"):
             diffs.append((key, a.get(key, "<absent>"), b.get(key, "<absent>")))
     return diffs
 
 
-def prepare_run_dir(out: Path, plain_config: Mapping[str, Any], resume: bool, source: str | None) -> None:
-    """Check ``out`` against ``resume`` and write config.yaml (fresh runs) before any training."""
+def prepare_run_dir(
+    out: Path,
+    plain_config: Mapping[str, Any],
+    resume: bool,
+    source: str | None,
+    defaults: Mapping[str, Any] | None = None,
+) -> None:
+    """Check ``out`` against ``resume`` and write config.yaml (fresh runs) before any training.
+
+    ``defaults`` (dotted path -> schema default) lets a run resume whose recorded config predates a
+    field: see :func:`config_differences`.
+    """
     last = out / "last.pt"
     if resume:
         if not last.is_file():
@@ -105,7 +119,7 @@ def prepare_run_dir(out: Path, plain_config: Mapping[str, Any], resume: bool, so
         recorded_path = out / "config.yaml"
         if recorded_path.is_file():
             recorded = yaml.safe_load(recorded_path.read_text(encoding="utf-8"))
-            diffs = config_differences(recorded, plain_config)
+            diffs = config_differences(recorded, plain_config, defaults)
             if diffs:
                 field, was, now = diffs[0]
                 raise InputError(

@@ -164,3 +164,25 @@ def to_plain(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [to_plain(v) for v in obj]
     return obj
+
+
+def schema_defaults(cls: type, prefix: str = "") -> dict[str, Any]:
+    """Dotted field path -> the plain default of every field of ``cls`` that has one, nested included.
+
+    Used when a run resumes: a field absent from the config a run recorded (added to the schema after
+    the run started) counts as its default. A field added later must therefore default to what the
+    code did before it existed.
+    """
+    hints = get_type_hints(cls)
+    defaults: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        path = f"{prefix}.{f.name}" if prefix else f.name
+        if dataclasses.is_dataclass(hints[f.name]):
+            defaults.update(schema_defaults(hints[f.name], path))
+        elif f.default is not dataclasses.MISSING:
+            defaults[path] = to_plain(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            defaults[path] = to_plain(f.default_factory())
+    return defaults

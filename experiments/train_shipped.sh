@@ -12,9 +12,10 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1
 names=("$@")
 [ ${#names[@]} -eq 0 ] && names=(vision vision_snn speck)
 
-dataset_of() {  # the dataset a training config reads: data/<dataset>/splits.yaml -> <dataset>
-    python -c 'import pathlib, sys, yaml
-print(pathlib.Path(yaml.safe_load(open(sys.argv[1]))["data"]["splits"]).parent.name)' "$1"
+dataset_of() {  # the dataset a training config reads (its bases merged): data/<dataset>/splits.yaml -> <dataset>
+    python -c 'import pathlib, sys
+from spiking_attitude.train import load_config
+print(pathlib.Path(load_config(sys.argv[1], check_data_files=False).data["splits"]).parent.name)' "$1"
 }
 
 for name in "${names[@]}"; do

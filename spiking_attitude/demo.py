@@ -56,6 +56,17 @@ def _read_yaml(path: Path) -> dict[str, Any]:
     return data
 
 
+def _read_training_yaml(path: Path) -> dict[str, Any]:
+    """A training config with the configs it extends merged in and every file path absolute (the
+    demo writes it into another folder)."""
+    from spiking_attitude.train.config_tree import absolute_paths, read_config_tree
+
+    data, _ = read_config_tree(path)
+    if not isinstance(data, dict):
+        raise InputError(path, None, "a YAML mapping")
+    return absolute_paths(data, path.resolve().parent)
+
+
 def dataset_config(path: Path, resolution: str, quick: bool):
     """The demo's dataset config: ``path`` at the model's ``resolution`` (cut short when ``quick``)."""
     from spiking_attitude.sim.dataset import parse_config
@@ -76,7 +87,7 @@ def training_config(path: Path, splits: Path, out: Path, quick: bool) -> Path:
     """``out/train.yaml``: the demo's training config pointed at the simulated ``splits``."""
     from spiking_attitude.train.run_dir import write_text_atomic
 
-    data = _read_yaml(path)
+    data = _read_training_yaml(path)
     data.setdefault("data", {})["splits"] = str(splits.resolve())
     if quick:
         data.setdefault("optim", {}).update(
@@ -111,7 +122,7 @@ def run_demo(
     dataset_yaml, train_yaml = Path(dataset_yaml), Path(train_yaml)
     started = time.perf_counter()
     timings: dict[str, float] = {}
-    model = _read_yaml(train_yaml).get("model", {})
+    model = _read_training_yaml(train_yaml).get("model", {})
     resolution = (model.get("options") or {}).get("resolution", "half")
 
     fine_tune = bool(model.get("init"))  # the written train.yaml changes only data.splits

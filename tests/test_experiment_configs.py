@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from spiking_attitude.sim.dataset import parse_config
+from spiking_attitude.train import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "experiments" / "configs"
@@ -35,8 +36,7 @@ def test_dataset_config_parses_and_documents_its_output_folder(path):
     "path", sorted(p for p in CONFIGS.glob("train_*.yaml") if "qat" not in p.name), ids=lambda p: p.name
 )
 def test_training_config_reads_a_generated_dataset(path, dataset_names):
-    data = yaml.safe_load(path.read_text(encoding="utf-8"))["data"]
-    splits = (path.parent / data["splits"]).resolve()
+    splits = Path(load_config(path, check_data_files=False).data["splits"])  # bases merged, paths absolute
     if path.name.startswith("train_demo"):  # the flights `spiking-attitude demo --out demo_run` simulates
         assert splits == ROOT / "demo_run" / "data" / "splits.yaml"
         return

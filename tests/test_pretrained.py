@@ -93,3 +93,22 @@ def test_shipped_speck_is_accepted_by_sinabs_dynapcnn_network():
 
         chip = DynapcnnNetwork(network, input_shape=input_shape, discretize=True)
     assert len(chip.dynapcnn_layers) == 6
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_ship_config_is_the_config_the_shipped_estimator_was_trained_with(name):
+    """``experiments/configs/train_<name>_ship.yaml`` (bases merged) is the config the shipped
+    checkpoint records, except ``optim.max_steps``: the shipped runs were stopped by hand, and the
+    ship config ends where they stopped, at or after the shipped (best) step."""
+    from spiking_attitude.train import load_config
+    from spiking_attitude.train.config import config_defaults
+    from spiking_attitude.train.run_dir import config_differences
+
+    record = read_checkpoint(name)
+    config = load_config(REPOSITORY_ROOT / "experiments" / "configs" / f"train_{name}_ship.yaml", False)
+    plain, recorded = config.to_plain(), record["config"]
+    for section in (plain, recorded):  # the data was at the repository root of whoever trained
+        section["data"]["splits"] = "/".join(section["data"]["splits"].split("/")[-3:])
+    differences = config_differences(recorded, plain, config_defaults())  # a later field at its default
+    assert all(field == "optim.max_steps" for field, _, _ in differences), differences
+    assert record["progress"]["step"] <= config.optim.max_steps

@@ -129,6 +129,60 @@ def test_not_yaml_and_no_file(tmp_path):
         load_config(write(tmp_path, "- a\n- b\n"))
 
 
+def test_extends_merges_mappings_replaces_the_rest_and_keeps_the_bases_paths(tmp_path, two_files):
+    """A config in another folder extends a base: mappings merge key by key, a list replaces the
+    base's, and the base's relative paths stay relative to the base's own folder."""
+    base_dir, child_dir = tmp_path / "base", tmp_path / "elsewhere" / "child"
+    base_dir.mkdir()
+    child_dir.mkdir(parents=True)
+    for f in two_files:  # the recordings live beside the base config
+        Path(f).rename(base_dir / Path(f).name)
+    names = [Path(f).name for f in two_files]
+    base = base_config(names)
+    base["optim"].update(lr=5e-4, weight_decay=0.01)
+    base["model"]["options"]["crop"] = [32, 24]
+    (base_dir / "base.yaml").write_text(yaml.safe_dump(base))
+    child = {
+        "extends": "../../base/base.yaml",
+        "model": {"options": {"crop": None}},
+        "optim": {"lr": 2e-4},
+        "data": {"val": [{"path": f"../../base/{names[1]}", "range": [0.0, 0.5]}]},  # from child.yaml
+    }
+    (child_dir / "child.yaml").write_text(yaml.safe_dump(child))
+    config = load_config(child_dir / "child.yaml")
+    assert config.model.options == {"resolution": "quarter", "crop": None}
+    assert config.optim.lr == 2e-4 and config.optim.weight_decay == 0.01 and config.optim.max_steps == 3
+    assert config.data["train"] == [str(base_dir / names[0])]  # the base's path, from the base's folder
+    assert config.data["val"] == [{"path": str(base_dir / names[1]), "range": [0.0, 0.5]}]  # replaced
+    assert "extends" not in config.to_plain()
+    # a chain of two: the grandchild changes one field and inherits everything else
+    (child_dir / "grandchild.yaml").write_text("extends: child.yaml\noptim: {max_steps: 7}\n")
+    again = load_config(child_dir / "grandchild.yaml")
+    assert again.optim.max_steps == 7 and again.optim.lr == 2e-4 and again.data == config.data
+
+
+def test_extends_errors_name_the_file_that_holds_the_field(tmp_path, two_files):
+    base = base_config(two_files)
+    base["optim"]["lr"] = "fast"
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    (tmp_path / "child.yaml").write_text("extends: base.yaml\nrun: {seed: 1}\n")
+    with pytest.raises(InputError, match=r"base\.yaml: field 'optim\.lr': expected a number"):
+        load_config(tmp_path / "child.yaml")
+    (tmp_path / "child.yaml").write_text("extends: base.yaml\noptim: {lr: 1.0e-4, batch_size: two}\n")
+    with pytest.raises(InputError, match=r"child\.yaml: field 'optim\.batch_size': expected an integer"):
+        load_config(tmp_path / "child.yaml")
+    (tmp_path / "child.yaml").write_text("extends: missing.yaml\n")
+    with pytest.raises(InputError, match=r"child\.yaml: field 'extends': expected an existing config file"):
+        load_config(tmp_path / "child.yaml")
+    (tmp_path / "a.yaml").write_text("extends: b.yaml\n")
+    (tmp_path / "b.yaml").write_text("extends: a.yaml\n")
+    with pytest.raises(InputError, match=r"field 'extends': expected a chain of configs without a cycle"):
+        load_config(tmp_path / "a.yaml")
+    (tmp_path / "child.yaml").write_text("extends: [base.yaml]\n")
+    with pytest.raises(InputError, match=r"child\.yaml: field 'extends': expected the path of the config"):
+        load_config(tmp_path / "child.yaml")
+
+
 @pytest.mark.parametrize("path", sorted(CONFIGS.glob("train_*.yaml")), ids=lambda p: p.name)
 def test_shipped_configs_are_valid(path):
     config = load_config(path, check_data_files=False)

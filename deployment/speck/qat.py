@@ -25,7 +25,6 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 from torch import nn
 
 from deployment.speck.quantize import disable_fake_quantization, enable_fake_quantization, integer_model
@@ -45,6 +44,7 @@ def finetune_quantized(
     from spiking_attitude.provenance import provenance
     from spiking_attitude.train.checkpoint import build_model, read_checkpoint, save_checkpoint
     from spiking_attitude.train.config import load_config, parse_config
+    from spiking_attitude.train.config_tree import read_config_tree
     from spiking_attitude.train.data_setup import build_training_data, check_files
     from spiking_attitude.train.distributed import DistInfo
     from spiking_attitude.train.loop import Trainer, resolve_device
@@ -56,7 +56,7 @@ def finetune_quantized(
         raise InputError(None, "--qat-steps", "a positive number of steps", str(steps))
     record = read_checkpoint(checkpoint)
     load_config(config_path, check_data_files=False)  # the file as written: one-line errors naming it
-    raw = yaml.safe_load(Path(config_path).read_text(encoding="utf-8"))
+    raw, _ = read_config_tree(Path(config_path))  # the configs it extends merged in
     if raw["model"].get("name") != record["model"]["name"]:
         raise InputError(
             config_path,

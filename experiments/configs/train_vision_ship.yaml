@@ -1,42 +1,16 @@
 # The shipped pretrained estimator `vision` (spiking_attitude/pretrained/vision.pt): the best validation checkpoint
 # (step 6000) of train_vision_arena_cpu_lr1e-4.yaml, which was stopped by hand after 6020 steps (3 h 18 min on one core of
-# this 2-core machine, shared with another training). This file is that config with max_steps: 6020, so a
+# this 2-core machine, shared with another training). This file extends that config with max_steps: 6020, so a
 # run of it ends where the shipped one stopped (the learning rate is constant and a run is exactly
 # resumable, so max_steps changes nothing before its end). experiments/train_shipped.sh runs all of:
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_arena_cpu.yaml --out data/arena_cpu --workers 2
 #   spiking-attitude train --config experiments/configs/train_vision_ship.yaml --out runs/vision_ship
 #   spiking-attitude evaluate --checkpoint runs/vision_ship/best.pt --data data/arena_cpu/test/*.h5 --out runs/vision_ship/eval
 #   python experiments/ship_pretrained.py runs/vision_ship --name vision --metrics runs/vision_ship/eval/metrics.json
-# (data paths are relative to this file: data/arena_cpu at the repository root).
+# (its data paths are relative to it: data/arena_cpu at the repository root).
 #
 # The paper's recipe and learning rate (1e-4); the one deviation is quarter resolution (160x120, the
 # whole field of view) instead of half. The paper's scale: train_vision_paper.yaml.
-model:
-  name: vision
-  options:
-    resolution: quarter
-    crop: null
-data:
-  splits: ../../data/arena_cpu/splits.yaml
-  window_us: 5000
-  labels: fc
-  slice_frames: 100
-  window_frames: 10
-  flip_polarity: 0.5
-  flip_left_right: 0.5
-  flip_up_down: 0.5
+extends: train_vision_arena_cpu_lr1e-4.yaml
 optim:
-  lr: 1.0e-4
-  batch_size: 8
   max_steps: 6020
-  attitude_weight: 10.0
-  rate_weight: 1.0
-validation:
-  every_steps: 400
-run:
-  seed: 0
-  device: cpu
-  threads: 1
-  num_workers: 0
-  log_every: 20
-  checkpoint_every: 100

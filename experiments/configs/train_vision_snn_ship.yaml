@@ -1,42 +1,16 @@
 # The shipped pretrained estimator `vision_snn` (spiking_attitude/pretrained/vision_snn.pt): the best validation checkpoint
 # (step 5200) of train_vision_snn_arena_cpu_lr1e-4.yaml, which was stopped by hand after 6821 steps (2 h 57 min on one core of
-# this 2-core machine, shared with other work; stopped at 3212 and continued with --resume). This file is that config with
+# this 2-core machine, shared with other work; stopped at 3212 and continued with --resume). This file extends that config with
 # max_steps: 6821, so a run of it ends where the shipped one stopped (the learning rate is constant and a run is exactly
 # resumable, so max_steps changes nothing before its end). experiments/train_shipped.sh runs all of:
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_arena_cpu.yaml --out data/arena_cpu --workers 2
 #   spiking-attitude train --config experiments/configs/train_vision_snn_ship.yaml --out runs/vision_snn_ship
 #   spiking-attitude evaluate --checkpoint runs/vision_snn_ship/best.pt --data data/arena_cpu/test/*.h5 --out runs/vision_snn_ship/eval
 #   python experiments/ship_pretrained.py runs/vision_snn_ship --name vision_snn --metrics runs/vision_snn_ship/eval/metrics.json
-# (data paths are relative to this file: data/arena_cpu at the repository root).
+# (its data paths are relative to it: data/arena_cpu at the repository root).
 #
 # The paper's recipe and learning rate (1e-4); the one deviation is quarter resolution (160x120, the
 # whole field of view) instead of half. The paper's scale: train_vision_snn_paper.yaml.
-model:
-  name: vision_snn
-  options:
-    resolution: quarter
-    crop: null
-data:
-  splits: ../../data/arena_cpu/splits.yaml
-  window_us: 5000
-  labels: fc
-  slice_frames: 100
-  window_frames: 10
-  flip_polarity: 0.5
-  flip_left_right: 0.5
-  flip_up_down: 0.5
+extends: train_vision_snn_arena_cpu_lr1e-4.yaml
 optim:
-  lr: 1.0e-4
-  batch_size: 8
   max_steps: 6821
-  attitude_weight: 10.0
-  rate_weight: 1.0
-validation:
-  every_steps: 400
-run:
-  seed: 0
-  device: cpu
-  threads: 1
-  num_workers: 0
-  log_every: 20
-  checkpoint_every: 100

@@ -250,20 +250,19 @@ def _resolve_init(config: TrainConfig) -> TrainConfig:
 
 
 def load_config(path: str | os.PathLike[str], check_data_files: bool = True) -> TrainConfig:
-    """Read and validate a training config file; with ``check_data_files`` the data must exist too."""
+    """Read and validate a training config file (and the configs it ``extends``, see
+    :mod:`~spiking_attitude.train.config_tree`); with ``check_data_files`` the data must exist too."""
+    from spiking_attitude.train.config_tree import field_origin, read_config_tree
+
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "an existing YAML config file", "no such file")
+    data, origins = read_config_tree(path)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else None
-        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
-        raise InputError(path, where, "valid YAML", problem) from None
-    except UnicodeDecodeError:
-        raise InputError(path, None, "a UTF-8 text file") from None
-    config = parse_config(data, path)
+        config = parse_config(data, path)
+    except InputError as err:
+        origin = field_origin(origins, err.field)
+        if origin is None or origin == path or err.source != str(path):
+            raise
+        raise InputError(origin, err.field, err.expected, err.found) from None
     if check_data_files:
         from spiking_attitude.train.data_setup import check_files
 

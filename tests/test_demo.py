@@ -68,3 +68,29 @@ def test_quick_demo_as_a_fine_tune_evaluates_the_starting_weights_first(tmp_path
     text = (out / "summary.md").read_text()
     assert "## Starting point" in text and "| vision vs fc |" in text
     assert "Fine-tuned from `vision`" in text
+
+
+def test_demo_training_config_merges_the_bases_and_keeps_relative_paths_valid(tmp_path):
+    """The demo writes DIR/train.yaml in another folder than the config it was given: the configs that
+    one extends are merged in, and a ``model.init`` relative to the given config still points at it."""
+    import shutil
+
+    from spiking_attitude.demo import training_config
+    from spiking_attitude.train.checkpoint import PRETRAINED_DIR
+
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    shutil.copy(PRETRAINED_DIR / "vision.pt", mine / "start.pt")
+    config = mine / "train.yaml"
+    config.write_text(
+        f"extends: {CONFIGS / 'train_demo.yaml'}\nmodel: {{init: start.pt}}\noptim: {{lr: 2.0e-4}}\n"
+    )
+    out = tmp_path / "demo"
+    out.mkdir()
+    written = load_config(training_config(config, out / "data" / "splits.yaml", out, False), False)
+    assert written.model.init == str(mine / "start.pt")
+    assert (
+        written.optim.lr == 2e-4
+        and written.optim.max_steps == load_config(CONFIGS / "train_demo.yaml", False).optim.max_steps
+    )
+    assert written.data["splits"] == str((out / "data" / "splits.yaml").resolve())

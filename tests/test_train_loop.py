@@ -93,6 +93,43 @@ def test_resume_reproduces_the_uninterrupted_run(tmp_path, files):
     assert [int(r["step"]) for r in log if r["kind"] == "train"][-1] == 30
 
 
+@pytest.mark.parametrize(
+    "name, options",
+    [("vision_ff", {}), ("vision_snn", {}), ("speck", {"channels": [4, 4, 4, 4, 4], "readout_neurons": 4})],
+)
+def test_every_variant_resumes_inside_a_slice(tmp_path, files, name, options):
+    """Resume with the recurrent state of a slice in the checkpoint, for variants other than vision
+    (the state is rebuilt from ``initial_state``'s type: speck's once failed here)."""
+    model = {"name": name, "options": {"resolution": "quarter", "crop": [32, 24], **options}}
+    full = load_config(
+        make_config(
+            tmp_path,
+            files,
+            "full.yaml",
+            model__name=name,
+            model__options=model["options"],
+            optim__max_steps=5,
+        )
+    )
+    train(full, tmp_path / "full")
+    short = load_config(
+        make_config(
+            tmp_path,
+            files,
+            "short.yaml",
+            model__name=name,
+            model__options=model["options"],
+            optim__max_steps=3,
+        )
+    )
+    train(short, tmp_path / "split")
+    assert weights(tmp_path / "split" / "last.pt")["progress"]["carry_state"] is not None
+    train(full, tmp_path / "split", resume=True)
+    assert_same_training_state(
+        weights(tmp_path / "full" / "last.pt"), weights(tmp_path / "split" / "last.pt")
+    )
+
+
 def test_each_step_is_the_papers_recipe(tmp_path, files):
     """The loop equals the recipe written out by hand: windows of 10 frames, the state reset at the
     first window of each slice of 100 frames and carried (detached) inside it, MSE with weights

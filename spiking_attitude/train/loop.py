@@ -265,7 +265,9 @@ class Trainer:
         self.carry: tuple | None = None
         saved = self.progress.carry_state
         if saved is not None and len(saved) == info.world_size:
-            self.carry = model.state_type(*(s.to(device) for s in saved[info.rank]))
+            # the state's NamedTuple from the interface every estimator has (speck has no state_type)
+            state_type = type(model.initial_state(1))
+            self.carry = state_type(*(s.to(device) for s in saved[info.rank]))
         self.progress.carry_state = None
         self.net = model
         if info.enabled:  # under torchrun, even with a single process

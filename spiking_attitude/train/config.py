@@ -258,15 +258,15 @@ def load_config(path: str | os.PathLike[str], check_data_files: bool = True) -> 
     data, origins = read_config_tree(path)
     try:
         config = parse_config(data, path)
-    except InputError as err:
+        if check_data_files:
+            from spiking_attitude.train.data_setup import check_files
+
+            check_files(config)
+    except InputError as err:  # name the file that set the field, which may be a base
         origin = field_origin(origins, err.field)
         if origin is None or origin == path or err.source != str(path):
             raise
         raise InputError(origin, err.field, err.expected, err.found) from None
-    if check_data_files:
-        from spiking_attitude.train.data_setup import check_files
-
-        check_files(config)
     return config
 
 

@@ -30,6 +30,7 @@ def _speck_spikes_by_hand(model, frames):
     membranes = list(state[:6])
     spikes = [0.0] * 6
     synops = [0.0] * 6
+    at_min_v = [0.0] * 6  # share of membranes at the lower bound, summed over steps
     with torch.no_grad():
         for frame in frames:
             x = model.input_map(frame)
@@ -48,8 +49,9 @@ def _speck_spikes_by_hand(model, frames):
                 s, st = layer.neuron(layer.conv(x), nm.IFState(membranes[i]))
                 membranes[i] = st.v
                 spikes[i] += float(s.sum())
+                at_min_v[i] += float((st.v <= layer.neuron.config.min_v).double().mean())
                 x = nm.sum_pool2d(s, layer.pool)
-    return spikes, synops
+    return spikes, synops, at_min_v
 
 
 def test_speck_firing_and_synops_equal_a_run_by_hand():
@@ -57,7 +59,7 @@ def test_speck_firing_and_synops_equal_a_run_by_hand():
     model = models.build("speck")
     frames = _frames(6, 0.5)
     report = analyze(model, frames, chip_mappable=True, with_architecture_rows=False).report
-    spikes, synops = _speck_spikes_by_hand(model, frames)
+    spikes, synops, _ = _speck_spikes_by_hand(model, frames)
     for i, layer in enumerate(report["firing"]["per_layer"]):
         neurons = layer["neurons"]
         assert layer["spikes_per_neuron_per_step"] == pytest.approx(spikes[i] / (neurons * len(frames)))
@@ -72,6 +74,28 @@ def test_speck_firing_and_synops_equal_a_run_by_hand():
     # More input events, more synaptic operations (the count follows the data).
     busier = analyze(model, _frames(6, 1.0), chip_mappable=True, with_architecture_rows=False).report
     assert busier["synops"]["per_estimate"] > report["synops"]["per_estimate"]
+
+
+def test_share_of_speck_membranes_held_at_the_lower_bound():
+    """``at_min_v_share``: the "dead" membranes of a Speck network (a negative drift pins them at
+    ``min_v``), equal to a count by hand, and absent for LIF neurons, which have no lower bound."""
+    torch.manual_seed(0)
+    model = models.build("speck")
+    frames = _frames(12, 0.5)
+    before = analyze(model, frames, chip_mappable=True, with_architecture_rows=False).report
+    with torch.no_grad():
+        for layer in list(model.chip)[2:]:
+            layer.conv.bias.fill_(-0.5)  # a drift of -0.5 per step: at min_v (-4) after a few steps
+    report = analyze(model, frames, chip_mappable=True, with_architecture_rows=False).report
+    _, _, at_min_v = _speck_spikes_by_hand(model, frames)
+    shares = [layer["at_min_v_share"] for layer in report["firing"]["per_layer"]]
+    assert shares == pytest.approx([a / len(frames) for a in at_min_v])
+    unpinned = [layer["at_min_v_share"] for layer in before["firing"]["per_layer"]]
+    assert shares[:2] == pytest.approx(unpinned[:2])  # the layers before the drift are unchanged
+    assert all(s > u + 0.1 for s, u in zip(shares[2:], unpinned[2:])), (shares, unpinned)
+    snn = analyze(models.build("vision_snn"), _frames(2, 0.5), with_architecture_rows=False).report
+    lif = [layer for layer in snn["firing"]["per_layer"] if layer["kind"] == "lif"]
+    assert lif and all(layer["at_min_v_share"] is None for layer in lif)
 
 
 def test_vision_snn_layers_fed_by_spikes_are_counted_as_synops_and_elu_layers_as_macs():

@@ -111,14 +111,23 @@ class NeuronRecord:
     steps: int = 0
     samples: int = 0
     max_count: float = 0.0
+    min_v: float | None = None  # the membrane's lower bound (IF neurons with one, e.g. Speck's)
+    at_min_v_sum: float = 0.0  # share of membranes at the lower bound, summed over steps
 
-    def add(self, spikes: Tensor) -> None:
+    def add(self, spikes: Tensor, membrane: Tensor | None = None) -> None:
         spikes = spikes.detach().to(torch.float64)
         total = spikes.sum(0)
         self.spike_sum = total if self.spike_sum is None else self.spike_sum + total
         self.steps += 1
         self.samples = spikes.shape[0]
         self.max_count = max(self.max_count, float(spikes.max()))
+        if membrane is not None and self.min_v is not None:
+            self.at_min_v_sum += float((membrane.detach() <= self.min_v).to(torch.float64).mean())
+
+    def at_min_v_share(self) -> float | None:
+        """Mean share of membranes held at the lower bound: there the surrogate gradient vanishes and
+        only a large input makes the neuron fire again (a "dead" neuron on Speck)."""
+        return None if self.min_v is None else self.at_min_v_sum / max(self.steps, 1)
 
     def rates(self) -> Tensor:
         """Spikes per neuron per step (flattened)."""
@@ -141,6 +150,12 @@ def _neuron_kind(module: nn.Module) -> str | None:
     if isinstance(module, nm.BinaryActivation):
         return "binary"
     return None
+
+
+def _lower_bound(module: nn.Module) -> float | None:
+    config = getattr(module, "config", None)
+    min_v = getattr(config, "min_v", None)
+    return None if min_v is None else float(min_v)
 
 
 class ActivityRecorder:
@@ -205,11 +220,14 @@ class ActivityRecorder:
                 self._wrap_synaptic_current(name, module, layer)
             kind = _neuron_kind(module)
             if kind is not None and self.statistics:
-                record = NeuronRecord(name, kind)
+                record = NeuronRecord(name, kind, min_v=_lower_bound(module))
                 self.activity.neurons.append(record)
 
                 def neuron_hook(mod, args, out, record=record):
-                    record.add(out[0] if isinstance(out, tuple) else out)
+                    if isinstance(out, tuple):
+                        record.add(out[0], getattr(out[1], "v", None) if len(out) > 1 else None)
+                    else:
+                        record.add(out)
 
                 self._handles.append(module.register_forward_hook(neuron_hook))
         return self.activity

@@ -7,8 +7,10 @@ command line writes (``analysis.json``). Blocks of a run:
     the event frames: events per frame, share of non-zero pixels (input sparsity).
 ``firing``
     per neuron layer: spikes per neuron per step, in Hz at 200 Hz, share of silent neurons, share
-    of neurons firing more than once per step on average (multi-spike), and quantiles of the
-    per-neuron rates (the full per-neuron distributions are in the plots).
+    of neurons firing more than once per step on average (multi-spike), quantiles of the
+    per-neuron rates (the full per-neuron distributions are in the plots), and for IF neurons with a
+    lower bound (Speck's ``min_v``) the mean share of membranes held there (``at_min_v_share``:
+    neurons that only a large input wakes, and whose surrogate gradient is about zero).
 ``activation_sparsity``
     per layer fed by graded values (ELU outputs, GRU states, normalised frames): the share of
     non-zero and of near-zero (``|x| < 0.01``) inputs.
@@ -138,6 +140,7 @@ def _firing(record: NeuronRecord) -> dict[str, Any]:
         "silent_share": float((rates == 0).mean()) if rates.size else 0.0,
         "multi_spike_share": float((rates > 1).mean()) if rates.size else 0.0,
         "max_spikes_per_neuron_step": record.max_count,
+        "at_min_v_share": record.at_min_v_share(),
         "per_neuron_quantiles": dict(zip(("p05", "p25", "p50", "p75", "p95"), map(float, quantiles))),
     }
 

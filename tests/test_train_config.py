@@ -161,25 +161,39 @@ def test_extends_merges_mappings_replaces_the_rest_and_keeps_the_bases_paths(tmp
     assert again.optim.max_steps == 7 and again.optim.lr == 2e-4 and again.data == config.data
 
 
-def test_extends_errors_name_the_file_that_holds_the_field(tmp_path, two_files):
+@pytest.mark.parametrize(
+    "files, expected",
+    [
+        (
+            {"child.yaml": "extends: base.yaml\nrun: {seed: 1}\n"},
+            r"base\.yaml: field 'optim\.lr': expected a number",
+        ),
+        (
+            {"child.yaml": "extends: base.yaml\noptim: {lr: 1.0e-4, batch_size: two}\n"},
+            r"child\.yaml: field 'optim\.batch_size': expected an integer",
+        ),
+        (
+            {"child.yaml": "extends: missing.yaml\n"},
+            r"child\.yaml: field 'extends': expected an existing config",
+        ),
+        (
+            {"child.yaml": "extends: a.yaml\n", "a.yaml": "extends: child.yaml\n"},
+            r"field 'extends': expected a chain of configs without a cycle",
+        ),
+        (
+            {"child.yaml": "extends: [base.yaml]\n"},
+            r"child\.yaml: field 'extends': expected the path of the config",
+        ),
+    ],
+    ids=["bad field in the base", "bad field in the child", "no base", "cycle", "not a path"],
+)
+def test_extends_errors_name_the_file_that_holds_the_field(tmp_path, two_files, files, expected):
     base = base_config(two_files)
-    base["optim"]["lr"] = "fast"
+    base["optim"]["lr"] = "fast"  # wrong in the base, overridden where a child sets optim.lr
     (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
-    (tmp_path / "child.yaml").write_text("extends: base.yaml\nrun: {seed: 1}\n")
-    with pytest.raises(InputError, match=r"base\.yaml: field 'optim\.lr': expected a number"):
-        load_config(tmp_path / "child.yaml")
-    (tmp_path / "child.yaml").write_text("extends: base.yaml\noptim: {lr: 1.0e-4, batch_size: two}\n")
-    with pytest.raises(InputError, match=r"child\.yaml: field 'optim\.batch_size': expected an integer"):
-        load_config(tmp_path / "child.yaml")
-    (tmp_path / "child.yaml").write_text("extends: missing.yaml\n")
-    with pytest.raises(InputError, match=r"child\.yaml: field 'extends': expected an existing config file"):
-        load_config(tmp_path / "child.yaml")
-    (tmp_path / "a.yaml").write_text("extends: b.yaml\n")
-    (tmp_path / "b.yaml").write_text("extends: a.yaml\n")
-    with pytest.raises(InputError, match=r"field 'extends': expected a chain of configs without a cycle"):
-        load_config(tmp_path / "a.yaml")
-    (tmp_path / "child.yaml").write_text("extends: [base.yaml]\n")
-    with pytest.raises(InputError, match=r"child\.yaml: field 'extends': expected the path of the config"):
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    with pytest.raises(InputError, match=expected):
         load_config(tmp_path / "child.yaml")
 
 

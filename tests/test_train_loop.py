@@ -100,28 +100,14 @@ def test_resume_reproduces_the_uninterrupted_run(tmp_path, files):
 def test_every_variant_resumes_inside_a_slice(tmp_path, files, name, options):
     """Resume with the recurrent state of a slice in the checkpoint, for variants other than vision
     (the state is rebuilt from ``initial_state``'s type: speck's once failed here)."""
-    model = {"name": name, "options": {"resolution": "quarter", "crop": [32, 24], **options}}
-    full = load_config(
-        make_config(
-            tmp_path,
-            files,
-            "full.yaml",
-            model__name=name,
-            model__options=model["options"],
-            optim__max_steps=5,
-        )
-    )
+    options = {"resolution": "quarter", "crop": [32, 24], **options}
+
+    def config(file: str, steps: int):
+        changes = dict(model__name=name, model__options=options, optim__max_steps=steps)
+        return load_config(make_config(tmp_path, files, file, **changes))
+
+    full, short = config("full.yaml", 5), config("short.yaml", 3)
     train(full, tmp_path / "full")
-    short = load_config(
-        make_config(
-            tmp_path,
-            files,
-            "short.yaml",
-            model__name=name,
-            model__options=model["options"],
-            optim__max_steps=3,
-        )
-    )
     train(short, tmp_path / "split")
     assert weights(tmp_path / "split" / "last.pt")["progress"]["carry_state"] is not None
     train(full, tmp_path / "split", resume=True)

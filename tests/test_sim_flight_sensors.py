@@ -133,3 +133,18 @@ def test_wind_series_is_seeded_scaled_and_has_the_stated_turbulence():
         WindConfig(gust_rate=1.0, turbulence_sigma=0.0), 20000, 1e-3, np.random.default_rng(2)
     )
     assert 0.3 < np.abs(gusty).max() < 5.0  # gusts of up to 2.5 m/s, sometimes overlapping
+
+
+@pytest.mark.parametrize("b", [1.0, 0.001])
+def test_first_order_recursion_is_scipys_lfilter_to_the_bit(b):
+    """The wind's Gauss-Markov turbulence and the pilot's point-mass prediction use this loop in place
+    of ``scipy.signal.lfilter`` (whose import cost seconds per simulation process): same floats."""
+    from scipy.signal import lfilter
+
+    from spiking_attitude.sim.filters import first_order_recursion
+
+    rng = np.random.default_rng(0)
+    x, before, a = rng.standard_normal((3000, 3)), rng.standard_normal(3), 0.9993
+    expected, _ = lfilter([b], [1.0, -a], x, axis=0, zi=a * before[None, :])
+    assert np.array_equal(first_order_recursion(x, a, b, before), expected)
+    assert np.array_equal(first_order_recursion(x, a, b, np.zeros(3)), lfilter([b], [1.0, -a], x, axis=0))

@@ -47,3 +47,18 @@ def lowpass2_apply(coef: np.ndarray, delay: np.ndarray, sample: np.ndarray) -> n
         delay[i, 1] = delay[i, 0]
         delay[i, 0] = d0
     return out
+
+
+@njit(cache=True)
+def first_order_recursion(x: np.ndarray, a: float, b: float, y_before: np.ndarray) -> np.ndarray:
+    """``y[k] = b x[k] + a y[k-1]`` along axis 0 of ``x`` (n, m), with ``y[-1] = y_before`` (m,).
+
+    The same arithmetic as ``scipy.signal.lfilter([b], [1, -a], x, axis=0, zi=a * y_before)``, to the
+    bit, without importing ``scipy.signal`` (seconds per simulation process) for a one-line loop.
+    """
+    y = np.empty_like(x)
+    previous = y_before.copy()
+    for k in range(x.shape[0]):
+        previous = b * x[k] + a * previous
+        y[k] = previous
+    return y

@@ -38,6 +38,7 @@ import numpy as np
 
 from spiking_attitude.errors import InputError
 from spiking_attitude.sim.control import MODE_ATTITUDE, MODE_POSITION, MODE_RATE, SETPOINT_SIZE
+from spiking_attitude.sim.filters import first_order_recursion
 from spiking_attitude.sim.quadrotor import GRAVITY
 
 SEGMENT_KINDS = (
@@ -348,7 +349,6 @@ def predict_positions(
     drag: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Point-mass prediction of the horizontal path under an attitude profile with altitude hold."""
-    from scipy.signal import lfilter
 
     cr, sr, cp, sp_, cy, sy = (
         np.cos(roll),
@@ -364,7 +364,7 @@ def predict_positions(
     acc = -GRAVITY * np.column_stack([z_x, z_y]) / z_z[:, None]
     a = 1.0 - drag * dt
     # v[k] = a v[k-1] + dt acc[k], starting from v0
-    vel, _ = lfilter([dt], [1.0, -a], acc, axis=0, zi=a * v0[None, :2])
+    vel = first_order_recursion(acc, a, dt, np.ascontiguousarray(v0[:2], dtype=np.float64))
     pos = p0[:2] + np.cumsum(vel, axis=0) * dt
     return pos, vel
 

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spiking_attitude.sim.filters import first_order_recursion
+
 
 @dataclass(frozen=True)
 class WindConfig:
@@ -41,13 +43,11 @@ def wind_series(config: WindConfig, n: int, dt: float, rng: np.random.Generator,
     out[:, 1] += config.mean_speed * math.sin(direction)
     # Gauss-Markov turbulence, exact discretisation, computed by a linear filter over white noise
     if config.turbulence_sigma > 0:
-        from scipy.signal import lfilter
-
         a = math.exp(-dt / config.turbulence_time_constant)
         sig = np.array([1.0, 1.0, 0.5]) * config.turbulence_sigma
         white = rng.standard_normal((n, 3)) * sig * math.sqrt(1 - a * a)
         white[0] = rng.standard_normal(3) * sig  # start in the stationary distribution
-        out += lfilter([1.0], [1.0, -a], white, axis=0)
+        out += first_order_recursion(white, a, 1.0, np.zeros(3))
     duration = n * dt
     n_gusts = rng.poisson(config.gust_rate * duration)
     t = np.arange(n) * dt

@@ -1,0 +1,252 @@
+"""Run a study: several trainings that differ from one base config, each evaluated on the same test sets.
+
+    python experiments/run_study.py experiments/studies/network_comparison_cpu.yaml --out studies/networks
+    python experiments/run_study.py STUDY.yaml --out DIR --max-steps 20   # a smoke test of the same path
+
+A study file names a base training config, the runs (each a mapping of fields that override the
+base, as a config that ``extends`` it would hold; ``common`` overrides every run) and the test sets
+(file globs)::
+
+    name: network_comparison_cpu
+    base: ../configs/train_vision_arena_cpu_lr1e-4.yaml
+    runs:
+      vision: {}
+      vision_ff: {model: {name: vision_ff}}
+    test:
+      arena: ../../data/arena_cpu/test/*.h5
+
+It writes ``DIR/configs/<run>.yaml`` (``extends`` the base), trains into ``DIR/runs/<run>``, evaluates
+each run's ``best.pt`` on every test set into ``DIR/eval/<run>/<set>/`` and collects the figures in
+``DIR/study.md`` and ``DIR/study.json``, each beside the mean-label predictor's.
+
+Design choices:
+- Every run's config is written and validated, and every test glob resolved, before the first
+  training starts: a typo in the fifth run costs a second, not four trainings.
+- A run directory with ``last.pt`` is resumed (a finished run returns at once), and an evaluation
+  with its ``metrics.json`` is kept, so an interrupted study continues where it stopped.
+- Runs are trained one after the other in this process: on a CPU that is what the cores allow, and on
+  a many-GPU machine the runs of a study can be split with ``--only``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from spiking_attitude.errors import InputError
+from spiking_attitude.train.run_dir import write_text_atomic
+from spiking_attitude.train.schema import from_mapping
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """A study file (paths relative to it)."""
+
+    name: str
+    base: str
+    runs: dict[str, dict[str, Any]]
+    test: dict[str, list[str]]
+    description: str = ""
+    common: dict[str, Any] = field(default_factory=dict)  # overrides for every run, under its own
+    max_frames: int | None = None  # evaluate only the first N frames of each test file
+    threads: int | None = None  # torch threads for the evaluations
+    labels: list[str] = field(default_factory=lambda: ["fc"])  # which label blocks go into the table
+
+
+def read_study(path: Path) -> StudyConfig:
+    """The study file, checked: every field, the base config, the run names."""
+    if not path.is_file():
+        raise InputError(path, None, "an existing study file (YAML)", "no such file")
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    if isinstance(data, dict) and isinstance(data.get("test"), dict):
+        data["test"] = {k: [v] if isinstance(v, str) else v for k, v in data["test"].items()}
+    study = from_mapping(StudyConfig, data, str(path))
+    if not study.runs:
+        raise InputError(path, "runs", "at least one run (name: overrides)")
+    for name, overrides in study.runs.items():
+        if not name.replace("_", "").replace("-", "").isalnum():
+            raise InputError(path, f"runs.{name}", "a run name of letters, digits, '_' and '-'")
+        if not isinstance(overrides, dict):
+            raise InputError(path, f"runs.{name}", "a mapping of config fields (or {})", repr(overrides))
+        if "extends" in overrides:
+            raise InputError(path, f"runs.{name}.extends", "no extends: every run extends the study's base")
+    if not (path.parent / study.base).is_file():
+        raise InputError(path, "base", "an existing training config", study.base)
+    return study
+
+
+def resolve_test_sets(study: StudyConfig, path: Path) -> dict[str, list[Path]]:
+    """Test set name -> its files (globs relative to the study file); an empty set is an error."""
+    sets = {}
+    for name, patterns in study.test.items():
+        files = sorted({Path(f) for p in patterns for f in glob.glob(str(path.parent / p))})
+        if not files:
+            raise InputError(path, f"test.{name}", "files matching " + ", ".join(patterns), "none")
+        sets[name] = files
+    return sets
+
+
+def write_run_configs(
+    study: StudyConfig,
+    path: Path,
+    out: Path,
+    max_steps: int | None,
+    only: list[str] | None,
+    check_data_files: bool = True,
+) -> dict[str, Any]:
+    """``out/configs/<run>.yaml`` for every run, each loaded (validated, data files checked)."""
+    from spiking_attitude.train import load_config
+
+    base = (path.parent / study.base).resolve()
+    names = list(study.runs) if not only else only
+    unknown = [n for n in names if n not in study.runs]
+    if unknown:
+        raise InputError(None, "--only", f"run names of the study ({', '.join(study.runs)})", unknown[0])
+    (out / "configs").mkdir(parents=True, exist_ok=True)
+    configs = {}
+    for name in names:
+        overrides = _merged(study.common, study.runs[name])
+        if max_steps is not None:
+            overrides.setdefault("optim", {}).update(max_steps=max_steps, epochs=None)
+        target = out / "configs" / f"{name}.yaml"
+        header = f"# run '{name}' of the study {path}\n"
+        write_text_atomic(
+            target, header + yaml.safe_dump({"extends": str(base), **overrides}, sort_keys=False)
+        )
+        configs[name] = load_config(target, check_data_files)
+    return configs
+
+
+def _merged(base: dict[str, Any], override: dict[str, Any]) -> dict[str, Any]:
+    """``override`` merged into a copy of ``base``, mappings key by key (as ``extends`` merges)."""
+    merged = json.loads(json.dumps(base))  # a deep copy of plain data
+    for key, value in override.items():
+        both = isinstance(merged.get(key), dict) and isinstance(value, dict)
+        merged[key] = _merged(merged[key], value) if both else json.loads(json.dumps(value))
+    return merged
+
+
+def _figures(metrics: dict[str, Any]) -> dict[str, Any]:
+    keys = ("attitude_rmse_deg", "attitude_masd_deg", "rate_rmse_dps", "rate_masd_dps")
+    return {
+        **{k: metrics[k] for k in keys},
+        "reference": {k: metrics["reference"][k] for k in ("attitude_rmse_deg", "rate_rmse_dps")},
+        "n_frames": metrics.get("n_frames"),
+    }
+
+
+def run_study(
+    path: Path, out: Path, max_steps: int | None = None, only: list[str] | None = None, progress: bool = True
+) -> dict[str, Any]:
+    """Train and evaluate every run of the study; returns (and writes) the collected figures."""
+    from spiking_attitude.evaluate import evaluate_checkpoint
+    from spiking_attitude.provenance import provenance
+    from spiking_attitude.train import train
+    from spiking_attitude.train.checkpoint import read_checkpoint
+
+    study = read_study(path)
+    sets = resolve_test_sets(study, path)
+    configs = write_run_configs(study, path, out, max_steps, only)
+    results: dict[str, dict[str, Any]] = {}
+    for name, config in configs.items():
+        run_dir = out / "runs" / name
+        print(f"[study {study.name}] training {name} into {run_dir}", file=sys.stderr, flush=True)
+        result = train(config, run_dir, resume=(run_dir / "last.pt").is_file())
+        if result.status == "interrupted":
+            raise KeyboardInterrupt
+        checkpoint = result.best or result.last
+        step = read_checkpoint(checkpoint)["progress"]["step"]
+        results[name] = {"checkpoint": str(checkpoint), "step": step, "trained_steps": result.progress.step}
+        results[name]["test"] = {}
+        for set_name, files in sets.items():
+            eval_dir = out / "eval" / name / set_name
+            marker = eval_dir / "checkpoint.json"  # which checkpoint the evaluation there is of
+            evaluated = {"checkpoint": str(checkpoint), "step": step, "trained_steps": result.progress.step}
+            if marker.is_file() and json.loads(marker.read_text()) == evaluated:
+                metrics = json.loads((eval_dir / "metrics.json").read_text())
+            else:
+                metrics = evaluate_checkpoint(
+                    checkpoint,
+                    files,
+                    eval_dir,
+                    max_frames=study.max_frames,
+                    progress=progress,
+                    threads=study.threads,
+                )
+                write_text_atomic(marker, json.dumps(evaluated))
+            blocks = {metrics["labels"]: metrics}
+            if metrics.get("gt") and metrics["labels"] != "gt":
+                blocks["gt"] = metrics["gt"]
+            results[name]["test"][set_name] = {k: _figures(v) for k, v in blocks.items()}
+    document = {
+        "study": study.name,
+        "description": study.description,
+        "file": str(path),
+        "runs": results,
+        "provenance": provenance(),
+    }
+    write_text_atomic(out / "study.json", json.dumps(document, indent=2))
+    write_text_atomic(out / "study.md", study_table(study, document))
+    return document
+
+
+def study_table(study: StudyConfig, document: dict[str, Any]) -> str:
+    """Markdown: one row per run, one column per test set: attitude / rate RMSE (mean label's)."""
+    sets = list(study.test)
+    lines = [f"# Study `{study.name}`", "", study.description, ""]
+    for labels in study.labels:
+        lines += [
+            f"Attitude RMSE [deg] / rate RMSE [deg/s] against `{labels}` labels, whole sequences without "
+            "reset; in brackets the mean training label's.",
+            "",
+            "| run | checkpoint step (of) | " + " | ".join(sets) + " |",
+            "|---|---|" + "---|" * len(sets),
+        ]
+        for name, run in document["runs"].items():
+            cells = []
+            for set_name in sets:
+                block = run["test"].get(set_name, {}).get(labels)
+                if block is None:
+                    cells.append("-")
+                    continue
+                ref = block["reference"]
+                cells.append(
+                    f"{block['attitude_rmse_deg']:.2f} / {block['rate_rmse_dps']:.1f} "
+                    f"({ref['attitude_rmse_deg']:.2f} / {ref['rate_rmse_dps']:.1f})"
+                )
+            steps = f"{run['step']} ({run['trained_steps']})"
+            lines.append(f"| `{name}` | {steps} | " + " | ".join(cells) + " |")
+        lines.append("")
+    prov = document["provenance"]
+    lines.append(f"Code: spiking-attitude {prov['version']}, git `{prov['git_revision']}`.")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("study", type=Path, help="study file (YAML)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--max-steps", type=int, default=None, help="train every run for N steps only")
+    parser.add_argument("--only", nargs="+", default=None, help="run only these runs of the study")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+    try:
+        if args.max_steps is not None and args.max_steps < 1:
+            raise InputError(None, "--max-steps", "a positive number of steps", str(args.max_steps))
+        document = run_study(args.study, args.out, args.max_steps, args.only, not args.no_progress)
+    except InputError as err:
+        print(f"run_study: error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out / 'study.md'} ({len(document['runs'])} runs)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

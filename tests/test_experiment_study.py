@@ -1,0 +1,114 @@
+"""``experiments/run_study.py``: runs that extend one base, trained, evaluated and tabulated, on real
+(synthetic-recording) trainings; and the shipped study files validate."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from experiments.run_study import main, read_study, resolve_test_sets, write_run_configs
+from spiking_attitude.errors import InputError
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+STUDIES = sorted((Path(__file__).resolve().parents[1] / "experiments" / "studies").glob("*.yaml"))
+
+
+@pytest.fixture
+def study(tmp_path, make_recording):
+    for i in range(3):
+        make_recording(f"s{i}.h5", duration_s=1.0, width=160, height=120, event_rate=5e4, seed=i)
+    base = {
+        "model": {"name": "vision", "options": {"resolution": "quarter", "crop": [32, 24]}},
+        "data": {"train": ["s0.h5"], "val": ["s1.h5"]},
+        "optim": {"batch_size": 2, "max_steps": 50, "lr": 1e-3},
+        "validation": {"max_frames": 40},
+        "run": {"threads": 1, "progress": False, "checkpoint_every": 2},
+    }
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    spec = {
+        "name": "tiny",
+        "description": "two networks",
+        "base": "base.yaml",
+        "common": {"optim": {"max_steps": 3}},
+        "runs": {"gru": {}, "ff": {"model": {"name": "vision_ff"}, "optim": {"lr": 5e-4}}},
+        "test": {"held_out": "s2.h5"},
+        "max_frames": 60,
+        "threads": 1,
+    }
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+@pytest.mark.slow
+def test_a_study_trains_evaluates_and_tabulates_every_run(tmp_path, study):
+    out = tmp_path / "out"
+    assert main([str(study), "--out", str(out), "--no-progress"]) == 0
+    document = json.loads((out / "study.json").read_text())
+    assert set(document["runs"]) == {"gru", "ff"}
+    ff = yaml.safe_load((out / "configs" / "ff.yaml").read_text())
+    assert ff["extends"] == str(study.parent / "base.yaml") and ff["optim"] == {"max_steps": 3, "lr": 5e-4}
+    recorded = yaml.safe_load((out / "runs" / "ff" / "config.yaml").read_text())
+    assert recorded["model"]["name"] == "vision_ff" and recorded["optim"]["batch_size"] == 2
+    for name, run in document["runs"].items():
+        assert run["trained_steps"] == 3 and 1 <= run["step"] <= 3
+        metrics = json.loads((out / "eval" / name / "held_out" / "metrics.json").read_text())
+        figures = run["test"]["held_out"]["fc"]
+        assert figures["attitude_rmse_deg"] == metrics["attitude_rmse_deg"]
+        assert figures["reference"]["rate_rmse_dps"] == metrics["reference"]["rate_rmse_dps"]
+        row = next(
+            line for line in (out / "study.md").read_text().splitlines() if line.startswith(f"| `{name}`")
+        )
+        assert f"{figures['attitude_rmse_deg']:.2f} / {figures['rate_rmse_dps']:.1f}" in row
+    # a rerun continues: the finished trainings return at once and the evaluations are kept
+    marker = out / "eval" / "gru" / "held_out" / "metrics.json"
+    before = marker.stat().st_mtime_ns
+    assert main([str(study), "--out", str(out), "--no-progress"]) == 0
+    assert marker.stat().st_mtime_ns == before
+    # more steps: the runs continue from their last.pt and are evaluated again
+    assert main([str(study), "--out", str(out), "--no-progress", "--max-steps", "4", "--only", "gru"]) == 0
+    again = json.loads((out / "study.json").read_text())
+    assert set(again["runs"]) == {"gru"} and again["runs"]["gru"]["trained_steps"] == 4
+    assert marker.stat().st_mtime_ns != before
+
+
+def test_bad_studies_are_refused_before_any_training(tmp_path, study, capsys):
+    spec = yaml.safe_load(study.read_text())
+    cases = {
+        "runs.ff.model.name": (
+            {"runs": {"ff": {"model": {"name": "resnet"}}}},
+            r"ff\.yaml: field 'model\.name'",
+        ),
+        "test": ({"test": {"held_out": "nothing*.h5"}}, r"field 'test\.held_out': expected files matching"),
+        "base": ({"base": "missing.yaml"}, r"field 'base': expected an existing training config"),
+        "extends": ({"runs": {"ff": {"extends": "x.yaml"}}}, r"field 'runs\.ff\.extends'"),
+        "field": ({"epochs": 3}, r"field 'epochs': expected one of the fields"),
+    }
+    for case, (change, expected) in cases.items():
+        bad = tmp_path / f"{case}.yaml"
+        bad.write_text(yaml.safe_dump({**spec, **change}))
+        with pytest.raises(InputError, match=expected):
+            out = tmp_path / f"out_{case}"
+            study_config = read_study(bad)
+            resolve_test_sets(study_config, bad)
+            write_run_configs(study_config, bad, out, None, None)
+        assert main([str(bad), "--out", str(tmp_path / f"cli_{case}")]) == 2
+        assert not (tmp_path / f"cli_{case}" / "runs").exists()  # nothing was trained
+        assert capsys.readouterr().err.count("\n") == 1
+
+
+@pytest.mark.parametrize("path", STUDIES, ids=lambda p: p.name)
+def test_shipped_study_files_validate(path, tmp_path):
+    """Every run of a shipped study is a valid training config (its data files are not checked: the
+    datasets are simulated first, as each file's header says)."""
+    from spiking_attitude.train import load_config
+
+    config = read_study(path)
+    configs = write_run_configs(config, path, tmp_path, None, None, check_data_files=False)
+    assert set(configs) == set(config.runs)
+    for written in (tmp_path / "configs").glob("*.yaml"):
+        assert load_config(written, check_data_files=False).optim.max_steps is not None

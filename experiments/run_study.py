@@ -36,11 +36,12 @@ import json
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 
 from spiking_attitude.errors import InputError
+from spiking_attitude.train.config_tree import read_yaml_mapping
 from spiking_attitude.train.run_dir import write_text_atomic
 from spiking_attitude.train.schema import from_mapping
 
@@ -57,14 +58,14 @@ class StudyConfig:
     common: dict[str, Any] = field(default_factory=dict)  # overrides for every run, under its own
     max_frames: int | None = None  # evaluate only the first N frames of each test file
     threads: int | None = None  # torch threads for the evaluations
-    labels: list[str] = field(default_factory=lambda: ["fc"])  # which label blocks go into the table
+    labels: list[Literal["fc", "gt"]] = field(default_factory=lambda: ["fc"])  # label blocks in the table
 
 
 def read_study(path: Path) -> StudyConfig:
     """The study file, checked: every field, the base config, the run names."""
     if not path.is_file():
         raise InputError(path, None, "an existing study file (YAML)", "no such file")
-    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    data = read_yaml_mapping(path)
     if isinstance(data, dict) and isinstance(data.get("test"), dict):
         data["test"] = {k: [v] if isinstance(v, str) else v for k, v in data["test"].items()}
     study = from_mapping(StudyConfig, data, str(path))

@@ -87,6 +87,7 @@ def test_bad_studies_are_refused_before_any_training(tmp_path, study, capsys):
         "base": ({"base": "missing.yaml"}, r"field 'base': expected an existing training config"),
         "extends": ({"runs": {"ff": {"extends": "x.yaml"}}}, r"field 'runs\.ff\.extends'"),
         "field": ({"epochs": 3}, r"field 'epochs': expected one of the fields"),
+        "labels": ({"labels": ["fc", "imu"]}, r"field 'labels\[1\]': expected one of 'fc', 'gt'"),
     }
     for case, (change, expected) in cases.items():
         bad = tmp_path / f"{case}.yaml"

@@ -1,5 +1,5 @@
-# The shipped pretrained estimator `vision` (spiking_attitude/pretrained/vision.pt): the largest training
-# that fits a few hours on a 2-core CPU, on the arena flights of dataset_paper_cpu.yaml:
+# `vision` at half resolution for a few hours on a 2-core CPU, on the arena flights of dataset_paper_cpu.yaml
+# (the shipped `vision` comes from train_vision_ship.yaml instead, at quarter resolution):
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_paper_cpu.yaml --out data/paper_cpu
 #   spiking-attitude train --config experiments/configs/train_vision_cpu.yaml --out runs/vision_cpu
 # (paths below are relative to this file: data/paper_cpu at the repository root).

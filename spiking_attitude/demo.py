@@ -3,7 +3,7 @@
 Stages, each timed and shown with its progress bar, everything under ``out``::
 
     out/data/        the simulated flights (train, val, test) and their splits.yaml / manifest.json
-    out/train.yaml   the training config actually used (train_demo.yaml + the data's splits)
+    out/train.yaml   the training config actually used (the given one, its bases merged, + the splits)
     out/eval_init/   with ``model.init``: the starting weights evaluated on the test flight
     out/run/         the training run (checkpoints, metrics.csv)
     out/eval/        metrics.json, predictions.npz and the figures of the test flight

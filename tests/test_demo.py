@@ -29,7 +29,8 @@ def test_quick_demo_writes_everything(tmp_path, capsys):
     assert "demo done in" in capsys.readouterr().out
     summary = json.loads((out / "summary.json").read_text())
     assert summary["quick"] is True and summary["train_steps"] == 20
-    assert set(summary["timings_s"]) == {"simulate_s", "train_s", "evaluate_s", "total_s"}
+    assert set(summary["timings_s"]) == {"simulate_s", "evaluate_init_s", "train_s", "evaluate_s", "total_s"}
+    assert summary["initial"]["checkpoint"] == "vision"  # the default demo fine-tunes the shipped vision
     assert summary["targets"]["attitude_ratio_found"] > 0
     metrics = json.loads((out / "eval" / "metrics.json").read_text())
     assert metrics["n_frames"] > 0 and metrics["gt"] is not None
@@ -50,12 +51,13 @@ def test_quick_demo_writes_everything(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_quick_demo_as_a_fine_tune_evaluates_the_starting_weights_first(tmp_path):
-    """With ``model.init`` the summary holds the starting weights' figures on the same test flight,
-    computed by a separate evaluation (eval_init/), and says the run was a fine-tune."""
+def test_quick_demo_fine_tunes_and_evaluates_the_starting_weights_first(tmp_path):
+    """By default the demo starts from the shipped ``vision`` (``model.init``): the summary holds the
+    starting weights' figures on the same test flight, computed by a separate evaluation (eval_init/),
+    and says the run was a fine-tune; with ``train_demo.yaml`` it trains from scratch and says nothing
+    of a starting point."""
     out = tmp_path / "demo"
-    config = CONFIGS / "train_demo_finetune.yaml"
-    assert main(["demo", "--out", str(out), "--quick", "--threads", "1", "--train-config", str(config)]) == 0
+    assert main(["demo", "--out", str(out), "--quick", "--threads", "1"]) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert "evaluate_init_s" in summary["timings_s"]
     initial = json.loads((out / "eval_init" / "metrics.json").read_text())
@@ -68,6 +70,14 @@ def test_quick_demo_as_a_fine_tune_evaluates_the_starting_weights_first(tmp_path
     text = (out / "summary.md").read_text()
     assert "## Starting point" in text and "| vision vs fc |" in text
     assert "Fine-tuned from `vision`" in text
+    scratch = tmp_path / "scratch"
+    config = CONFIGS / "train_demo.yaml"
+    assert (
+        main(["demo", "--out", str(scratch), "--quick", "--threads", "1", "--train-config", str(config)]) == 0
+    )
+    from_scratch = json.loads((scratch / "summary.json").read_text())
+    assert from_scratch["initial"] is None and not (scratch / "eval_init").exists()
+    assert "## Starting point" not in (scratch / "summary.md").read_text()
 
 
 def test_demo_training_config_merges_the_bases_and_keeps_relative_paths_valid(tmp_path):

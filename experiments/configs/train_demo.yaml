@@ -1,4 +1,5 @@
-# The demo's training config (spiking-attitude demo), sized for a few minutes on 2 CPU cores.
+# The demo from scratch (spiking-attitude demo --out DIR --train-config THIS), sized for a few minutes on
+# 2 CPU cores; the demo's default, train_demo_finetune.yaml, extends it.
 # The demo points data.splits at the flights it simulates (DIR/data/splits.yaml); to train on your own
 # split file: spiking-attitude train --config THIS --out RUN after editing data.splits.
 #

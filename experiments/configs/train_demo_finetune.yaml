@@ -1,5 +1,5 @@
-# The demo as a fine-tune: the shipped `vision` estimator adapted to the demo's flights.
-# spiking-attitude demo --out DIR --train-config experiments/configs/train_demo_finetune.yaml
+# The demo's default training config (spiking-attitude demo --out DIR): the shipped `vision` estimator
+# fine-tuned on the demo's flights.
 #
 # train_demo.yaml except that training starts from the shipped weights (model.init; a fresh Adam at
 # step 0) at the paper's learning rate 1e-4: at 3e-4 the first 300 steps made the shipped weights

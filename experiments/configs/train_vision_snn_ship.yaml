@@ -1,7 +1,7 @@
 # The shipped pretrained estimator `vision_snn` (spiking_attitude/pretrained/vision_snn.pt): the best validation checkpoint
-# (step 5200) of train_vision_snn_arena_cpu_lr1e-4.yaml, which was stopped by hand after 6821 steps (2 h 57 min on one core of
-# this 2-core machine, shared with other work; stopped at 3212 and continued with --resume). This file extends that config with
-# max_steps: 6821, so a run of it ends where the shipped one stopped (the learning rate is constant and a run is exactly
+# (step 7200) of train_vision_snn_arena_cpu_lr1e-4.yaml, which was stopped by hand after 9505 steps (3 h 55 min on one core of
+# this 2-core machine, shared with other work; stopped at 3212 and 6821 and continued with --resume). This file extends that
+# config with max_steps: 9505, so a run of it ends where the shipped one stopped (the learning rate is constant and a run is exactly
 # resumable, so max_steps changes nothing before its end). experiments/train_shipped.sh runs all of:
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_arena_cpu.yaml --out data/arena_cpu --workers 2
 #   spiking-attitude train --config experiments/configs/train_vision_snn_ship.yaml --out runs/vision_snn_ship
@@ -13,4 +13,4 @@
 # whole field of view) instead of half. The paper's scale: train_vision_snn_paper.yaml.
 extends: train_vision_snn_arena_cpu_lr1e-4.yaml
 optim:
-  max_steps: 6821
+  max_steps: 9505

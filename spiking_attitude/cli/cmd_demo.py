@@ -3,8 +3,10 @@
 Four stages, each with its progress bar, all written under DIR:
 
 1. ``DIR/data``: the arena flights of ``experiments/configs/dataset_demo.yaml`` (train, val, test);
-2. ``DIR/run``: a ``vision`` estimator trained with ``experiments/configs/train_demo.yaml``;
-3. ``DIR/eval``: its evaluation on the test flight (metrics.json and the figures);
+2. ``DIR/eval_init`` and ``DIR/run``: the shipped ``vision`` estimator evaluated on the test flight,
+   then fine-tuned on the demo's flights with ``experiments/configs/train_demo_finetune.yaml``
+   (``--train-config experiments/configs/train_demo.yaml`` trains from scratch instead);
+3. ``DIR/eval``: the result's evaluation on the test flight (metrics.json and the figures);
 4. ``DIR/summary.md`` (and ``summary.json``): metrics against the mean-label reference, timings,
    the targets (under 10 minutes; attitude RMSE at most half the reference's) and how the demo's
    recipe differs from the paper's.
@@ -26,7 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="simulation processes (default 2)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
     parser.add_argument("--dataset-config", default=None, help="dataset config (default: dataset_demo.yaml)")
-    parser.add_argument("--train-config", default=None, help="training config (default: train_demo.yaml)")
+    parser.add_argument(
+        "--train-config",
+        default=None,
+        help="training config (default: train_demo_finetune.yaml; train_demo.yaml trains from scratch)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     summary = run_demo(
         args.out,
         dataset_yaml=args.dataset_config or configs / "dataset_demo.yaml",
-        train_yaml=args.train_config or configs / "train_demo.yaml",
+        train_yaml=args.train_config or configs / "train_demo_finetune.yaml",
         quick=args.quick,
         workers=args.workers,
         threads=args.threads,

@@ -38,6 +38,7 @@ def test_quick_demo_writes_everything(tmp_path, capsys):
     text = (out / "summary.md").read_text()
     assert "| vision vs fc |" in text and "| mean training label vs fc |" in text
     assert "How this differs from the paper's recipe" in text
+    assert f"reference's: {summary['targets']['attitude_ratio_found']:.1%}," in text
     for name in ("delay.png", "error_histograms.png", "error_vs_state.png"):
         assert (out / "eval" / name).read_bytes()[:4] == b"\x89PNG"
     assert (out / "data" / "splits.yaml").is_file() and (out / "run" / "best.pt").is_file()

@@ -83,12 +83,16 @@ def dataset_config(path: Path, resolution: str, quick: bool):
     return parse_config(data, source)
 
 
-def training_config(path: Path, splits: Path, out: Path, quick: bool) -> Path:
-    """``out/train.yaml``: the demo's training config pointed at the simulated ``splits``."""
+def training_config(path: Path, splits: Path, out: Path, quick: bool, seed: int | None = None) -> Path:
+    """``out/train.yaml``: the demo's training config pointed at the simulated ``splits``, with
+    ``run.seed`` replaced by ``seed`` when given (the flights stay those of the dataset config, so
+    seeds compare trainings on the same data)."""
     from spiking_attitude.train.run_dir import write_text_atomic
 
     data = _read_training_yaml(path)
     data.setdefault("data", {})["splits"] = str(splits.resolve())
+    if seed is not None:
+        data.setdefault("run", {})["seed"] = seed
     if quick:
         data.setdefault("optim", {}).update(
             max_steps=QUICK["max_steps"], epochs=None, batch_size=QUICK["batch_size"]
@@ -107,6 +111,7 @@ def run_demo(
     quick: bool = False,
     workers: int = 2,
     threads: int | None = None,
+    seed: int | None = None,
 ) -> dict[str, Any]:
     """Run the stages into ``out`` (four; five when fine-tuning); returns the summary (also written
     as summary.json / .md)."""
@@ -138,7 +143,7 @@ def run_demo(
     generate_dataset(dataset, out / "data", workers=workers, progress=True)
     timings["simulate_s"] = time.perf_counter() - t
 
-    config_path = training_config(train_yaml, out / "data" / "splits.yaml", out, quick)
+    config_path = training_config(train_yaml, out / "data" / "splits.yaml", out, quick, seed)
     config = load_config(config_path)
     test = [str(spec.path) for spec in load_splits(out / "data" / "splits.yaml").get("test", [])]
     initial = None
@@ -218,6 +223,7 @@ def _summary(out, config, result, metrics, timings, quick, threads, initial=None
             # against this demo's mean training label, the reference the target is judged by
             "attitude_ratio": initial["attitude_rmse_deg"] / ref["attitude_rmse_deg"],
         },
+        "seed": config.run.seed,
         "train_steps": result.progress.step,
         "train_frames": result.progress.frames_seen,
         "machine": {
@@ -309,7 +315,7 @@ def _write_summary(out: Path, summary: dict[str, Any], metrics: dict[str, Any], 
         f"evaluation and figures {t['evaluate_s']:.0f} s"
         + (f" (and {t['evaluate_init_s']:.0f} s for the starting weights)" if "evaluate_init_s" in t else "")
         + f"; {summary['machine']['cpus']} CPUs, "
-        f"{summary['machine']['torch_threads']} torch threads.",
+        f"{summary['machine']['torch_threads']} torch threads, training seed {summary['seed']}.",
         f"- Attitude RMSE at most {targets['attitude_ratio']:.0%} of the mean-label reference's: "
         + (
             # One decimal: the measured demo sits at 49.6 %, which a whole percent would show as 50 %.

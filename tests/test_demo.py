@@ -105,3 +105,14 @@ def test_demo_training_config_merges_the_bases_and_keeps_relative_paths_valid(tm
         and written.optim.max_steps == load_config(CONFIGS / "train_demo.yaml", False).optim.max_steps
     )
     assert written.data["splits"] == str((out / "data" / "splits.yaml").resolve())
+    assert written.run.seed == load_config(CONFIGS / "train_demo.yaml", False).run.seed
+    reseeded = load_config(training_config(config, out / "data" / "splits.yaml", out, False, seed=7), False)
+    assert reseeded.run.seed == 7 and reseeded.optim.lr == 2e-4
+
+
+@pytest.mark.parametrize(("option", "value"), [("--seed", "-1"), ("--workers", "0"), ("--threads", "0")])
+def test_demo_rejects_bad_options_before_any_work(tmp_path, capsys, option, value):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), option, value]) != 0
+    assert option in capsys.readouterr().err
+    assert not out.exists()

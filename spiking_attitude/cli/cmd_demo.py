@@ -1,6 +1,6 @@
 """``spiking-attitude demo --out DIR``: simulate a small dataset, train a small model, evaluate, plot.
 
-Four stages, each with its progress bar, all written under DIR:
+Four stages (five when fine-tuning), each with its progress bar, all written under DIR:
 
 1. ``DIR/data``: the arena flights of ``experiments/configs/dataset_demo.yaml`` (train, val, test);
 2. ``DIR/eval_init`` and ``DIR/run``: the shipped ``vision`` estimator evaluated on the test flight,
@@ -27,6 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--workers", type=int, default=2, help="simulation processes (default 2)")
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: torch's)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="training seed (default: the training config's run.seed); the flights stay the same",
+    )
     parser.add_argument("--dataset-config", default=None, help="dataset config (default: dataset_demo.yaml)")
     parser.add_argument(
         "--train-config",
@@ -42,6 +48,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(None, "--workers", "a positive integer", str(args.workers))
     if args.threads is not None and args.threads < 1:
         raise InputError(None, "--threads", "a positive integer", str(args.threads))
+    if args.seed is not None and args.seed < 0:
+        raise InputError(None, "--seed", "a non-negative integer", str(args.seed))
     from pathlib import Path
 
     import experiments  # the command line may import experiments (for its configs), the library not
@@ -55,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
         quick=args.quick,
         workers=args.workers,
         threads=args.threads,
+        seed=args.seed,
     )
     print(summary["message"])
     return 0

@@ -318,7 +318,7 @@ def _write_summary(out: Path, summary: dict[str, Any], metrics: dict[str, Any], 
         f"{summary['machine']['torch_threads']} torch threads, training seed {summary['seed']}.",
         f"- Attitude RMSE at most {targets['attitude_ratio']:.0%} of the mean-label reference's: "
         + (
-            # One decimal: the measured demo sits at 49.6 %, which a whole percent would show as 50 %.
+            # One decimal, so that a ratio just inside the target does not print as the target itself.
             f"{targets['attitude_ratio_found']:.1%}, {'met' if targets['attitude_ratio_met'] else 'NOT met'}."
             if targets["attitude_ratio_found"] is not None
             else "undefined."

@@ -292,3 +292,70 @@ def test_vision_snn_trains_under_bfloat16_autocast():
     assert fused.dtype == torch.float32 and torch.isfinite(fused).all() and fused.abs().max() > 0
     cosine = torch.nn.functional.cosine_similarity(fused, separate, dim=0)
     assert cosine > 0.999, cosine
+
+
+# ------------------------------------------------------------------------------ precision by hardware
+def test_amp_auto_follows_the_hardware_and_is_recorded(tmp_path, files, monkeypatch):
+    from spiking_attitude.train import precision
+
+    cpu = torch.device("cpu")
+    for native in (False, True):
+        features = {"avx512_bf16": native, "amx": False, "avx512": native}
+        monkeypatch.setattr(precision, "cpu_features", lambda features=features: features)
+        assert precision.resolve_amp("auto", "bfloat16", cpu) is native
+        assert precision.resolve_amp(False, "bfloat16", cpu) is False
+    # the real detection: whatever this machine is, the run records what it found and what it did
+    monkeypatch.undo()
+    config = load_config(make_config(tmp_path, files, run={"amp": "auto"}, optim={"max_steps": 2}))
+    train(config, tmp_path / "run")
+    record = torch.load(tmp_path / "run" / "last.pt", weights_only=True)
+    found = record["provenance"]["precision"]
+    assert found["amp_setting"] == "auto"
+    assert found["cpu_features"] == precision.cpu_features()
+    assert found["autocast"] == ("bfloat16" if precision.fast_bfloat16(cpu) else None)
+
+
+def test_amp_setting_is_checked(tmp_path, files):
+    from spiking_attitude.errors import InputError
+
+    with pytest.raises(InputError, match=r"run\.amp"):
+        load_config(make_config(tmp_path, files, run={"amp": "sometimes"}))
+
+
+# --------------------------------------------------------------------------------- the named recipes
+RECIPES = Path(__file__).resolve().parents[1] / "experiments" / "configs" / "recipes"
+
+
+@pytest.mark.parametrize("recipe", ["paper", "cpu"])
+def test_each_named_recipe_trains_at_tiny_scale(tmp_path, files, recipe):
+    """``recipes/paper.yaml`` and ``recipes/cpu.yaml`` as a training config extends them: the
+    recipe's values arrive in the run, it trains, and the loss and weights change."""
+    config_file = tmp_path / "config.yaml"
+    config_file.write_text(
+        yaml.safe_dump(
+            {
+                "extends": str(RECIPES / f"{recipe}.yaml"),
+                "model": {"name": "vision", "options": SMALL},
+                "data": {"train": files[:1], "val": files[1:], "slice_frames": 20, "window_frames": 5},
+                "optim": {"batch_size": 2, "max_steps": 6, "warmup_steps": 2}
+                if recipe == "cpu"
+                else {"batch_size": 2, "max_steps": 6},
+                "validation": {"max_frames": 40},
+                "run": {"threads": 1, "progress": False, "log_every": 1, "checkpoint_every": 3},
+            }
+        )
+    )
+    config = load_config(config_file)
+    recipe_values = yaml.safe_load((RECIPES / f"{recipe}.yaml").read_text())
+    assert config.optim.lr == recipe_values["optim"]["lr"]
+    assert config.optim.schedule == recipe_values["optim"].get("schedule", "constant")
+    assert config.data["flip_polarity"] == 0.5 and config.optim.attitude_weight == 10.0
+    standardised = recipe == "cpu"
+    assert (config.model.options.get("output_scaling") == "standardised") is standardised
+    result = train(config, tmp_path / "run")
+    assert result.status == "finished" and result.progress.step == 6
+    rows = [r for r in read_csv_log(tmp_path / "run" / "metrics.csv") if r["kind"] == "train"]
+    lrs = [float(r["lr"]) for r in rows]
+    assert (len(set(lrs)) > 1) is (recipe == "cpu")  # the paper's lr is constant, the CPU's scheduled
+    model = load_checkpoint(tmp_path / "run" / "last.pt")
+    assert (getattr(model, "output_scaling", None) is not None) is standardised

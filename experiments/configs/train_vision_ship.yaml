@@ -1,17 +1,30 @@
-# The shipped pretrained estimator `vision` (spiking_attitude/pretrained/vision.pt): the best validation checkpoint
-# (step 7600) of train_vision_arena_cpu_lr1e-4.yaml, which was stopped by hand after 8254 steps (4 h 22 min on one core of
-# this 2-core machine, shared with other work; stopped at 2282, 6020 and 6264 and continued with --resume). This file
-# extends that config with max_steps: 8254, so a
-# run of it ends where the shipped one stopped (the learning rate is constant and a run is exactly
-# resumable, so max_steps changes nothing before its end). experiments/train_shipped.sh runs all of:
-#   spiking-attitude simulate-dataset --config experiments/configs/dataset_arena_cpu.yaml --out data/arena_cpu --workers 2
+# The shipped pretrained estimator `vision` (spiking_attitude/pretrained/vision.pt, 2026-12-22): the
+# CPU recipe (recipes/cpu.yaml) on the first 10 minutes of arena flight of the recipe pool
+# (dataset_recipe_cpu_10min.yaml), quarter resolution (160x120, the whole field of view), one torch
+# thread, 3600 steps (the cosine schedule's length), the best validation checkpoint. On the AMD EPYC
+# (AVX2, no AVX512 or AMX) that trained it, `run.amp: auto` chose float32: 1.25 CPU-s per step.
+# experiments/train_shipped.sh runs the whole pipeline (simulate, train, held-out evaluation, ship):
+#   spiking-attitude simulate-dataset --config experiments/configs/dataset_recipe_cpu_10min.yaml --out data/recipe_cpu_10min --workers 2
 #   spiking-attitude train --config experiments/configs/train_vision_ship.yaml --out runs/vision_ship
-#   spiking-attitude evaluate --checkpoint runs/vision_ship/best.pt --data data/arena_cpu/test/*.h5 --out runs/vision_ship/eval
-#   python experiments/ship_pretrained.py runs/vision_ship --name vision --metrics runs/vision_ship/eval/metrics.json
-# (its data paths are relative to it: data/arena_cpu at the repository root).
-#
-# The paper's recipe and learning rate (1e-4); the one deviation is quarter resolution (160x120, the
-# whole field of view) instead of half. The paper's scale: train_vision_paper.yaml.
-extends: train_vision_arena_cpu_lr1e-4.yaml
+#   spiking-attitude simulate-dataset --config experiments/configs/dataset_heldout.yaml --out data/heldout
+#   python experiments/evaluate_heldout.py runs/vision_ship/best.pt --data data/heldout --out runs/vision_ship/heldout
+extends: recipes/cpu.yaml
+model:
+  name: vision
+  options:
+    resolution: quarter
+    crop: null
+data:
+  splits: ../../data/recipe_cpu_10min/splits.yaml
 optim:
-  max_steps: 8254
+  max_steps: 3600
+validation:
+  every_steps: 300
+run:
+  seed: 0
+  device: cpu
+  threads: 1
+  num_workers: 0
+  log_every: 20
+  checkpoint_every: 100
+  progress: false

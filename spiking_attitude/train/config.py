@@ -82,7 +82,9 @@ class RunSection:
 
     seed: int = 0
     device: str = "auto"  # auto (CUDA when present), cpu, cuda, cuda:N
-    amp: bool = False  # mixed precision through torch.autocast
+    # mixed precision through torch.autocast: true, false, or "auto" (bfloat16 where the hardware
+    # has it natively: AMX / AVX512-BF16 on a CPU; train/precision.py)
+    amp: bool | Literal["auto"] = False
     amp_dtype: Literal["bfloat16", "float16"] = "bfloat16"
     num_workers: int = 0
     threads: int | None = None  # torch CPU threads while training (None: torch's default)

@@ -49,6 +49,8 @@ from spiking_attitude.train.distributed import (
     teardown_distributed,
 )
 from spiking_attitude.train.loss import weighted_mse
+from spiking_attitude.train.precision import describe as describe_precision
+from spiking_attitude.train.precision import resolve_amp
 from spiking_attitude.train.rng import capture_rng, restore_rng, seed_everything
 from spiking_attitude.train.run_dir import CsvLog, data_fingerprints, prepare_run_dir, write_provenance
 from spiking_attitude.train.schedule import learning_rate
@@ -137,7 +139,7 @@ def detach_state(state: tuple) -> tuple:
 
 @contextmanager
 def _autocast(config: TrainConfig, device: torch.device, enabled: bool = True):
-    if config.run.amp and enabled:
+    if enabled and resolve_amp(config.run.amp, config.run.amp_dtype, device):
         dtype = torch.bfloat16 if config.run.amp_dtype == "bfloat16" else torch.float16
         with torch.autocast(device_type=device.type, dtype=dtype):
             yield
@@ -277,6 +279,7 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False) -> TrainRe
                 repr(record["model"]),
             )
         prov = provenance()
+        prov["precision"] = describe_precision(config.run.amp, config.run.amp_dtype, device)
         if info.is_main:
             from spiking_attitude.train.data_setup import check_files
 
@@ -311,7 +314,7 @@ class Trainer:
         self.optimizer = torch.optim.Adam(
             model.parameters(), lr=optim_cfg.lr, weight_decay=optim_cfg.weight_decay
         )
-        use_scaler = run_cfg.amp and run_cfg.amp_dtype == "float16" and device.type == "cuda"
+        use_scaler = run_cfg.amp is True and run_cfg.amp_dtype == "float16" and device.type == "cuda"
         self.scaler = torch.amp.GradScaler("cuda") if use_scaler else None
         self.progress = Progress()
         self.label_stats = data.label_stats

@@ -292,10 +292,27 @@ def _deviations(config, summary: dict[str, Any]) -> list[str]:
             "from scratch: from scratch, a budget of minutes does not beat the mean-label predictor "
             "(`train_demo.yaml`; see docs/log/2026-12-17-estimators-training.md)."
         )
-    if o.lr != 1e-4:
+    if o.schedule != "constant":
+        lines.append(
+            f"- Learning rate on a {o.schedule} schedule ({o.warmup_steps} warm-up steps, peak {o.lr:g}, "
+            f"ending at {o.final_lr_fraction:g} of it) instead of a constant 1e-4 "
+            "(the CPU recipe: docs/training.md)."
+        )
+    elif o.lr != 1e-4:
         lines.append(
             f"- Adam with learning rate {o.lr:g} instead of 1e-4: the paper's rate learns too slowly "
             "for this budget."
+        )
+    if o.grad_clip_norm is not None:
+        lines.append(f"- Gradient norm clipped at {o.grad_clip_norm:g} (the paper: no clipping).")
+    if config.model.options.get("output_scaling", "none") != "none":
+        lines.append(
+            "- Outputs standardised by the training labels' mean and standard deviation (the network "
+            "predicts z-scores; the paper's predicts radians directly)."
+        )
+    if config.run.amp:
+        lines.append(
+            f"- Mixed precision `run.amp: {config.run.amp}` (bfloat16 where the CPU has it natively)."
         )
     return lines
 

@@ -350,8 +350,9 @@ def test_each_named_recipe_trains_at_tiny_scale(tmp_path, files, recipe):
     assert config.optim.lr == recipe_values["optim"]["lr"]
     assert config.optim.schedule == recipe_values["optim"].get("schedule", "constant")
     assert config.data["flip_polarity"] == 0.5 and config.optim.attitude_weight == 10.0
-    standardised = recipe == "cpu"
-    assert (config.model.options.get("output_scaling") == "standardised") is standardised
+    scaling = recipe_values.get("model", {}).get("options", {}).get("output_scaling", "none")
+    assert config.model.options.get("output_scaling", "none") == scaling
+    standardised = scaling == "standardised"
     result = train(config, tmp_path / "run")
     assert result.status == "finished" and result.progress.step == 6
     rows = [r for r in read_csv_log(tmp_path / "run" / "metrics.csv") if r["kind"] == "train"]

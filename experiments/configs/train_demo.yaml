@@ -3,12 +3,13 @@
 # The demo points data.splits at the flights it simulates (DIR/data/splits.yaml); to train on your own
 # split file: spiking-attitude train --config THIS --out RUN after editing data.splits.
 #
-# Deviations from the paper's recipe (experiments/configs/train_vision_paper.yaml), for the CPU budget:
-# quarter resolution (160x120, the full field of view) instead of half, learning rate 1e-3 instead of
-# 1e-4, and 300 steps (2.4 minutes of frames), so that simulation, training and evaluation fit 10
-# minutes on 2 cores. Everything else is the paper's: slices of 100 frames, truncated BPTT on windows
-# of 10, MSE with weight 10 on attitude, flips. (At 2e-3 the network collapsed to a constant output in
-# 600 steps; at this budget it does not yet beat the mean-label predictor: see docs/log/2026-12-17-estimators-training.md.)
+# The CPU recipe (recipes/cpu.yaml: warm-up and cosine to a peak of 3e-4,
+# gradient clipping, bfloat16 where the CPU has it natively; docs/training.md) at the demo's scale:
+# quarter resolution (160x120, the full field of view) instead of half, 300 steps (2.4 minutes of
+# frames) with 30 warm-up steps, so that simulation, training and evaluation fit 10 minutes on 2
+# cores. At this budget a network trained from scratch does not yet beat the mean-label predictor by
+# much (docs/results.md); the default demo fine-tunes the shipped `vision`.
+extends: recipes/cpu.yaml
 model:
   name: vision
   options:
@@ -16,19 +17,9 @@ model:
     crop: null
 data:
   splits: ../../demo_run/data/splits.yaml
-  window_us: 5000
-  labels: fc
-  slice_frames: 100
-  window_frames: 10
-  flip_polarity: 0.5
-  flip_left_right: 0.5
-  flip_up_down: 0.5
 optim:
-  lr: 1.0e-3
-  batch_size: 8
   max_steps: 300
-  attitude_weight: 10.0
-  rate_weight: 1.0
+  warmup_steps: 30
 validation:
   every_steps: 150
 run:

@@ -1,0 +1,36 @@
+"""Per-pixel sub-steps on a dyadic time grid (compiled bookkeeping).
+
+Design choice: the pixels that need sub-steps in a render step (rows ``r``) each get ``k[r]`` equal
+sub-intervals, ``k`` a power of two up to ``kmax``, and their samples live on one shared grid of
+``kmax + 1`` times: row ``r`` uses grid points ``0, s, 2s, ..., kmax`` with ``s = kmax / k[r]``. Refining a
+row from ``k`` to ``2k`` renders only the new points, and the event kernel walks a row's samples
+with the same stride, so nothing is ever repacked.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def worst_change(samples, faces, k, kmax, flagged, c_min):
+    """Per row, the largest ``|dlog I| / C`` between consecutive used samples that saw the same face."""
+    m = flagged.shape[0]
+    out = np.zeros(m)
+    for r in range(m):
+        step = kmax // k[r]
+        c = c_min[flagged[r]]
+        worst = 0.0
+        for j in range(0, kmax, step):
+            if faces[r, j] == faces[r, j + step]:
+                d = abs(np.float64(samples[r, j + step]) - np.float64(samples[r, j])) / c
+                if d > worst:
+                    worst = d
+        out[r] = worst
+    return out
+
+
+def next_pow2(x: np.ndarray) -> np.ndarray:
+    """Smallest powers of two >= x (at least 1)."""
+    return np.left_shift(1, np.ceil(np.log2(np.maximum(x, 1.0))).astype(np.int64))

@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from spiking_attitude.events import EventArray
-from spiking_attitude.sim import dvs, substeps
+from spiking_attitude.sim import dvs, flow_bound, substeps
 from spiking_attitude.sim.camera import CameraModel
 from spiking_attitude.sim.dvs import DvsParams, DvsState, SubSteps
 from spiking_attitude.sim.render import Renderer
@@ -149,15 +149,17 @@ class EventCameraSimulator:
         self, omega_body: np.ndarray, v_world: np.ndarray, r_wb: np.ndarray, tile_depth
     ) -> float:
         """Bound on the image speed of the fastest tile, sensor pixels per microsecond."""
-        mount = self.camera.mount
-        w = mount @ omega_body
-        v = mount @ (r_wb.T @ v_world)
-        a = self._tile_axis
-        rot = np.linalg.norm(np.cross(w, a), axis=1) + np.linalg.norm(w) * self._tile_radius
-        trans = (np.linalg.norm(np.cross(v, a), axis=1) + np.linalg.norm(v) * self._tile_radius) / np.maximum(
-            tile_depth, 0.05
+        return flow_bound.flow_px_per_us(
+            np.asarray(omega_body, dtype=np.float64),
+            np.asarray(v_world, dtype=np.float64),
+            np.ascontiguousarray(r_wb, dtype=np.float64),
+            self.camera.mount,
+            self._tile_axis,
+            self._tile_radius,
+            self._tile_gain,
+            tile_depth,
+            float(self.camera.focal_sensor_px),
         )
-        return float(self.camera.focal_sensor_px * np.max(self._tile_gain * (rot + trans)))
 
     def _plan_substeps(self, ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pixels whose change exceeds the bound, and their first number of sub-intervals."""
@@ -181,32 +183,11 @@ class EventCameraSimulator:
         faces = np.empty((m, kmax + 1), np.int32)
         samples[:, 0], samples[:, kmax] = l0[flagged], l1[flagged]
         faces[:, 0], faces[:, kmax] = f0[flagged], f1[flagged]
-        k = k.copy()
-        k_done = np.ones(m, np.int64)
-        active = np.ones(m, np.bool_)
-        candidates = self.renderer.step_candidates(r_all, p_all)
-        layout = self.renderer.grid_layout(flagged)
-        while True:
-            self.renderer.render_grid(
-                flagged,
-                active,
-                kmax // k_done,
-                kmax // k,
-                r_all,
-                p_all,
-                gains,
-                samples,
-                faces,
-                candidates,
-                layout,
-            )
-            self.stats.substep_samples += int((k - k_done).sum())
-            k_done = k.copy()
-            worst = substeps.worst_change(samples, faces, k, kmax, flagged, self._c_min)
-            active = (worst > sp.max_change) & (k < kmax)
-            if not active.any():
-                break
-            k[active] = np.minimum(kmax, k[active] * substeps.next_pow2(worst[active] / sp.max_change))
+        k = np.ascontiguousarray(k, dtype=np.int64)
+        worst = self.renderer.refine_substeps(
+            flagged, k, r_all, p_all, gains, samples, faces, self._c_min, sp.max_change
+        )
+        self.stats.substep_samples += int((k - 1).sum())
         over = worst > sp.max_change
         self.stats.capped_pixels += int(over.sum())
         if (~over).any():

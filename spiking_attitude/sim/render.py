@@ -433,27 +433,33 @@ def step_candidates(tile_axis, tile_radius, r_wc, cam, angle_margin, distance_ma
     return cand, n_cand
 
 
+@njit(inline="always")
+def _next_pow2(x):
+    """Smallest power of two >= x (at least 1), as :func:`spiking_attitude.sim.substeps.next_pow2`."""
+    return 1 << int(math.ceil(math.log2(max(x, 1.0))))
+
+
 @njit(parallel=True, fastmath=FASTMATH, cache=True)
-def render_grid_kernel(
-    rays, pixels, order, group_start, row_tile, active, step_old, step_new, r_wc, cam, footprint_angle,
-    log_gain, tex, geo, scalars, cand, n_cand, batch_size, samples, faces,
+def substep_kernel(
+    rays, pixels, order, group_start, row_tile, k, r_wc, cam, footprint_angle, log_gain, tex, geo, scalars,
+    cand, n_cand, batch_size, samples, faces, c_min, max_change, worst,
 ):  # fmt: skip
-    """Sub-step samples: for every row ``r`` with ``active[r]``, render pixel ``pixels[r]`` at the poses
-    ``m = step_new[r], 2 step_new[r], ...`` (< J - 1) of ``r_wc (J, 3, 3)``, ``cam (J, 3)``,
-    ``log_gain (J,)`` into ``samples[r, m]``, ``faces[r, m]``, skipping multiples of ``step_old[r]``
-    (already rendered). ``order`` lists the rows sorted by image tile (``row_tile``), in groups of one
-    tile starting at ``group_start``; each group renders pose by pose, only the poses its rows need,
-    with the tile's candidate boxes for the step (:func:`step_candidates`)."""
-    last = r_wc.shape[0] - 1
+    """The whole per-pixel refinement of one render step, tile group by tile group (rows independent).
+
+    Row ``r`` (pixel ``pixels[r]``) starts with ``k[r]`` sub-intervals of the ``kmax = J - 1`` grid of
+    poses ``r_wc (J, 3, 3)``, ``cam (J, 3)`` (``samples[r, 0]`` and ``samples[r, kmax]`` given): render
+    the missing grid points, measure the largest change between consecutive samples that saw the same
+    face (in thresholds ``c_min``), and while it exceeds ``max_change`` refine ``k`` by the power of two
+    it asks for (at most ``kmax``). Leaves the final ``k`` and ``worst`` per row.
+
+    Design choice: the refinement of a row depends on that row only, so each tile group iterates to the
+    end inside one parallel task; the earlier loop (one whole-image pass per refinement round, driven
+    from Python) rendered the same samples and cost as much again in per-round array work.
+    """
+    kmax = r_wc.shape[0] - 1
     for g in prange(group_start.shape[0] - 1):
         a0, a1 = group_start[g], group_start[g + 1]
         tile = row_tile[a0]
-        s_min = last
-        for a in range(a0, a1):
-            if active[order[a]]:
-                s_min = min(s_min, step_new[order[a]])
-        if s_min >= last:
-            continue
         scratch = (
             np.empty((8, batch_size)),
             np.empty(batch_size, np.int64),
@@ -464,22 +470,59 @@ def render_grid_kernel(
         val = np.empty(batch_size, np.float32)
         face = np.empty(batch_size, np.int64)
         depth = np.empty(batch_size)
-        for m in range(s_min, last, s_min):
-            n = 0
-            for a in range(a0, a1):
-                r = order[a]
-                if active[r] and m % step_new[r] == 0 and m % step_old[r] != 0:
-                    batch_pix[n] = pixels[r]
-                    batch_row[n] = r
-                    n += 1
-            if n:
-                _render_batch(
-                    batch_pix, n, rays, r_wc[m], cam[m], cand[tile], n_cand[tile], footprint_angle, tex, geo,
-                    scalars, scratch, val, face, depth,
-                )  # fmt: skip
-                for q in range(n):
-                    samples[batch_row[q], m] = val[q] + log_gain[m]
-                    faces[batch_row[q], m] = face[q]
+        step_old = np.empty(a1 - a0, np.int64)
+        step_new = np.empty(a1 - a0, np.int64)
+        active = np.ones(a1 - a0, np.bool_)
+        for a in range(a0, a1):
+            step_old[a - a0] = kmax
+            step_new[a - a0] = kmax // k[order[a]]
+        while True:
+            s_min = kmax
+            for q in range(a1 - a0):
+                if active[q]:
+                    s_min = min(s_min, step_new[q])
+            if s_min >= kmax:
+                break
+            for m in range(s_min, kmax, s_min):
+                n = 0
+                for q in range(a1 - a0):
+                    if active[q] and m % step_new[q] == 0 and m % step_old[q] != 0:
+                        batch_pix[n] = pixels[order[a0 + q]]
+                        batch_row[n] = order[a0 + q]
+                        n += 1
+                if n:
+                    _render_batch(
+                        batch_pix, n, rays, r_wc[m], cam[m], cand[tile], n_cand[tile], footprint_angle, tex,
+                        geo, scalars, scratch, val, face, depth,
+                    )  # fmt: skip
+                    for b in range(n):
+                        samples[batch_row[b], m] = val[b] + log_gain[m]
+                        faces[batch_row[b], m] = face[b]
+            any_active = False
+            for q in range(a1 - a0):
+                if not active[q]:
+                    continue
+                r = order[a0 + q]
+                step = step_new[q]
+                c = c_min[pixels[r]]
+                w = 0.0
+                for j in range(0, kmax, step):
+                    if faces[r, j] == faces[r, j + step]:
+                        d = abs(np.float64(samples[r, j + step]) - np.float64(samples[r, j])) / c
+                        if d > w:
+                            w = d
+                worst[r] = w
+                step_old[q] = step
+                kr = kmax // step
+                if w > max_change and kr < kmax:
+                    kr = min(kmax, kr * _next_pow2(w / max_change))
+                    k[r] = kr
+                    step_new[q] = kmax // kr
+                    any_active = True
+                else:
+                    active[q] = False
+            if not any_active:
+                break
 
 
 class Renderer:
@@ -610,37 +653,32 @@ class Renderer:
         group_start = np.concatenate([[0], starts, [pixels.shape[0]]]).astype(np.int64)
         return order, group_start, sorted_tiles
 
-    def render_grid(
+    def refine_substeps(
         self,
         pixels: np.ndarray,
-        active: np.ndarray,
-        step_old: np.ndarray,
-        step_new: np.ndarray,
+        k: np.ndarray,
         r_wb: np.ndarray,
         p_w: np.ndarray,
         gains: np.ndarray,
         samples: np.ndarray,
         faces: np.ndarray,
-        candidates: tuple[np.ndarray, np.ndarray] | None = None,
-        layout: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
-    ) -> None:
-        """For every row ``r`` with ``active[r]``, fill ``samples[r, m]`` / ``faces[r, m]`` for pixel
-        ``pixels[r]`` at every ``step_new[r]``-th pose of ``(R_wb (J, 3, 3), p_w (J, 3))`` that is not a
-        multiple of ``step_old[r]`` (``candidates`` from :meth:`step_candidates`, ``layout`` from
-        :meth:`grid_layout`, both computed here when not given)."""
-        cand, n_cand = candidates if candidates is not None else self.step_candidates(r_wb, p_w)
+        c_min: np.ndarray,
+        max_change: float,
+    ) -> np.ndarray:
+        """Run :func:`substep_kernel` for rows ``pixels`` starting at ``k`` sub-intervals (``k`` is
+        updated in place) over the poses ``(R_wb (J, 3, 3), p_w (J, 3))``; returns the worst change."""
+        cand, n_cand = self.step_candidates(r_wb, p_w)
         pixels = np.ascontiguousarray(pixels, dtype=np.int64)
-        order, group_start, sorted_tiles = layout if layout is not None else self.grid_layout(pixels)
+        order, group_start, sorted_tiles = self.grid_layout(pixels)
         r_wc = np.ascontiguousarray(np.asarray(r_wb, dtype=np.float64) @ self._mount_t)
-        render_grid_kernel(
+        worst = np.zeros(pixels.shape[0])
+        substep_kernel(
             self.rays,
             pixels,
             order,
             group_start,
             sorted_tiles,
-            np.ascontiguousarray(active, dtype=np.bool_),
-            np.ascontiguousarray(step_old, dtype=np.int64),
-            np.ascontiguousarray(step_new, dtype=np.int64),
+            k,
             r_wc,
             np.ascontiguousarray(p_w, dtype=np.float64),
             self.footprint_angle,
@@ -653,7 +691,11 @@ class Renderer:
             self.tile_px * self.tile_px,
             samples,
             faces,
+            c_min,
+            float(max_change),
+            worst,
         )
+        return worst
 
     def image(self, r_wb: np.ndarray, p_w: np.ndarray, gain: float = 1.0) -> np.ndarray:
         """Linear intensity image ``(H, W)`` (for figures and checks)."""

@@ -1,4 +1,5 @@
-"""Per-pixel sub-steps on a dyadic time grid (compiled bookkeeping).
+"""Per-pixel sub-steps on a dyadic time grid (the shared grid; the refinement itself is
+:func:`spiking_attitude.sim.render.substep_kernel`).
 
 Design choice: the pixels that need sub-steps in a render step (rows ``r``) each get ``k[r]`` equal
 sub-intervals, ``k`` a power of two up to ``kmax``, and their samples live on one shared grid of
@@ -10,25 +11,6 @@ with the same stride, so nothing is ever repacked.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
-
-
-@njit(cache=True)
-def worst_change(samples, faces, k, kmax, flagged, c_min):
-    """Per row, the largest ``|dlog I| / C`` between consecutive used samples that saw the same face."""
-    m = flagged.shape[0]
-    out = np.zeros(m)
-    for r in range(m):
-        step = kmax // k[r]
-        c = c_min[flagged[r]]
-        worst = 0.0
-        for j in range(0, kmax, step):
-            if faces[r, j] == faces[r, j + step]:
-                d = abs(np.float64(samples[r, j + step]) - np.float64(samples[r, j])) / c
-                if d > worst:
-                    worst = d
-        out[r] = worst
-    return out
 
 
 def next_pow2(x: np.ndarray) -> np.ndarray:

@@ -69,6 +69,15 @@ class SteppingParams:
         return asdict(self)
 
 
+#: The camera's stages, as timed in :class:`CameraStats`.
+STAGES = ("pose", "render", "substeps", "events", "noise_sort")
+
+
+def _now() -> tuple[float, float]:
+    """Wall and process clocks together (a shared machine inflates wall time, CPU time much less)."""
+    return time.perf_counter(), time.process_time()
+
+
 @dataclass
 class CameraStats:
     """What the camera simulation did and where its time went."""
@@ -82,15 +91,13 @@ class CameraStats:
     events: int = 0
     noise_events: int = 0
     max_change_seen: float = 0.0  # largest |dlog I| / C between two renders of a pixel on one surface
-    seconds: dict[str, float] = field(
-        default_factory=lambda: {
-            "pose": 0.0,
-            "render": 0.0,
-            "substeps": 0.0,
-            "events": 0.0,
-            "noise_sort": 0.0,
-        }
-    )
+    seconds: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))  # wall
+    cpu_seconds: dict[str, float] = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))  # process
+
+    def add(self, stage: str, start: tuple[float, float]) -> None:
+        """Add the wall and process (CPU) time since ``start`` (from :func:`_now`) to ``stage``."""
+        self.seconds[stage] += time.perf_counter() - start[0]
+        self.cpu_seconds[stage] += time.process_time() - start[1]
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -140,9 +147,9 @@ class EventCameraSimulator:
 
     # -- helpers ------------------------------------------------------------------------------------
     def _poses(self, table: PoseTable, t_us) -> tuple[np.ndarray, np.ndarray]:
-        t = time.perf_counter()
+        t = _now()
         r, p = table.poses(t_us)
-        self.stats.seconds["pose"] += time.perf_counter() - t
+        self.stats.add("pose", t)
         return r, p
 
     def flow_px_per_us(
@@ -214,9 +221,9 @@ class EventCameraSimulator:
         table = PoseTable(pose_at, duration_us)
         buf0, buf1 = self.renderer.new_buffers(), self.renderer.new_buffers()
         r, p = self._poses(table, np.array([0.0, min(duration_us, 1000)]))
-        tr = time.perf_counter()
+        tr = _now()
         l0, f0, depth = self.renderer.render(r[0], p[0], gain(0.0), buf0)
-        self.stats.seconds["render"] += time.perf_counter() - tr
+        self.stats.add("render", tr)
         self.stats.renders += 1
         self.state = state = dvs.initial_state(
             l0, params, self.camera_seed, np.random.default_rng([self.seed, 13]), self.thresholds
@@ -241,9 +248,9 @@ class EventCameraSimulator:
                 t1 = int(min(duration_us, t0 + dt))
                 rr, pp = self._poses(table, np.array([float(t1)]))
                 r1, p1 = rr[0], pp[0]
-                tr = time.perf_counter()
+                tr = _now()
                 l1, f1, depth1 = self.renderer.render(r1, p1, gain(float(t1)), buf1, l0, self._c_min, ratio)
-                self.stats.seconds["render"] += time.perf_counter() - tr
+                self.stats.add("render", tr)
                 self.stats.renders += 1
                 # The motion actually flown over the step (not the prediction) must respect the bound.
                 span = t1 - t0
@@ -254,26 +261,26 @@ class EventCameraSimulator:
                     self.stats.rejected += 1
                     dt = max(sp.min_step_us, int(span * sp.safety * sp.max_flow_px / moved))
                     continue
-                ts = time.perf_counter()
+                ts = _now()
                 flagged, k = self._plan_substeps(ratio)
                 load = float((k - 1).sum()) / n_pix if sp.max_substeps > 1 else 0.0
-                self.stats.seconds["substeps"] += time.perf_counter() - ts
+                self.stats.add("substeps", ts)
                 # Far too many pixels would need sub-steps: a shorter whole step is cheaper.
                 if load > 4.0 * sp.substep_load and t1 - t0 > sp.min_step_us:
                     self.stats.rejected += 1
                     dt = max(sp.min_step_us, (t1 - t0) // 2)
                     continue
                 break
-            ts = time.perf_counter()
+            ts = _now()
             sub = self._substeps(table, gain, l0, l1, f0, f1, t0, t1, flagged, k)
-            self.stats.seconds["substeps"] += time.perf_counter() - ts
+            self.stats.add("substeps", ts)
             # Next whole step: aim at substep_load (the load grows about with the square of the step).
             span = t1 - t0
             change_dt = span * min(2.0, max(0.5, (sp.substep_load / max(load, 1e-9)) ** 0.5))
-            te = time.perf_counter()
+            te = _now()
             idx, t_ev, pol = dvs.step_events(state, l0, l1, t0, t1, params, sub)
-            self.stats.seconds["events"] += time.perf_counter() - te
-            tn = time.perf_counter()
+            self.stats.add("events", te)
+            tn = _now()
             if params.shot_noise_rate_hz > 0:
                 n_idx, n_t, n_p = dvs.shot_noise(rng, n_pix, t0, t1, params.shot_noise_rate_hz)
                 if len(n_idx):
@@ -283,7 +290,7 @@ class EventCameraSimulator:
             if len(idx):
                 pending.append((idx, t_ev, pol))
                 n_pending += len(idx)
-            self.stats.seconds["noise_sort"] += time.perf_counter() - tn
+            self.stats.add("noise_sort", tn)
             self.stats.steps += 1
             omega = rotation_vector(r_prev, r1) / span
             velocity = (p1 - p_prev) / span
@@ -294,9 +301,9 @@ class EventCameraSimulator:
             if progress is not None:
                 progress(span)
             if n_pending >= chunk_events or (t0 >= duration_us and n_pending):
-                tn = time.perf_counter()
+                tn = _now()
                 chunk = _sorted_chunk(pending, width, cam.height)
-                self.stats.seconds["noise_sort"] += time.perf_counter() - tn
+                self.stats.add("noise_sort", tn)
                 self.stats.events += len(chunk)
                 pending, n_pending = [], 0
                 yield chunk

@@ -41,13 +41,14 @@ SIMULATOR_VERSION = "1"
 
 @dataclass
 class SequenceReport:
-    """What :func:`simulate_sequence` made, with its timing (seconds of wall time per part)."""
+    """What :func:`simulate_sequence` made, with its timing (wall and process-CPU seconds per part)."""
 
     path: Path
     duration_s: float
     n_events: int
     seconds: dict[str, float] = field(default_factory=dict)
     camera: dict[str, Any] = field(default_factory=dict)
+    cpu_seconds: dict[str, float] = field(default_factory=dict)
 
     @property
     def wall_s(self) -> float:
@@ -84,28 +85,32 @@ def simulate_sequence(
     envelope: FlightEnvelope | None = None,
     progress: bool = True,
     report: bool = False,
+    camera_simulator: type = EventCameraSimulator,
 ) -> Path | SequenceReport:
     """Simulate ``duration_s`` seconds of flight in ``scene`` and write one HDF5 sequence.
 
     Returns the path (or, with ``report=True``, a :class:`SequenceReport` with timings). ``out``
     defaults to ``<scene>_<seed>.h5`` in the working directory; ``envelope`` replaces the scene's own
-    flight envelope (e.g. to fly over another part of the arena).
+    flight envelope (e.g. to fly over another part of the arena). ``camera_simulator`` is the event
+    camera's class (``benchmarks/bench_sim.py`` passes the frozen :mod:`spiking_attitude.sim.reference`
+    one, to time the same sequence with the code before the speed-up of issue 17).
     """
     _validated(scene, duration_s, seed)
     subsample = subsample_of(resolution)
     out_path = Path(out) if out is not None else Path(f"{scene}_{seed}.h5")
     seconds = {"scene": 0.0, "flight": 0.0, "camera": 0.0, "write": 0.0}
-    t = time.perf_counter()
+    cpu = dict(seconds)
+    t, c = time.perf_counter(), time.process_time()
     world = build_scene(scene, scene_seed)
     camera = CameraModel(subsample=subsample)
-    seconds["scene"] = time.perf_counter() - t
-    t = time.perf_counter()
+    seconds["scene"], cpu["scene"] = time.perf_counter() - t, time.process_time() - c
+    t, c = time.perf_counter(), time.process_time()
     config = flight_config or FlightConfig()
     envelope = envelope or world.envelope
     flight = simulate_flight(float(duration_s), int(seed), envelope, config)
-    seconds["flight"] = time.perf_counter() - t
+    seconds["flight"], cpu["flight"] = time.perf_counter() - t, time.process_time() - c
     duration_us = int(flight.t_us[-1])
-    sim = EventCameraSimulator(
+    sim = camera_simulator(
         world, camera, dvs or DvsParams(), stepping or SteppingParams(), seed, camera_seed, blur_px=blur_px
     )
     attrs = {
@@ -127,25 +132,29 @@ def simulate_sequence(
     }
     bar = _progress_bar(duration_us, f"{scene} seed {seed}") if progress else None
     n_events = 0
-    t_write = 0.0
-    t = time.perf_counter()
+    t_write = c_write = 0.0
+    t, c = time.perf_counter(), time.process_time()
     with RecordingWriter(out_path, camera.width, camera.height, attrs) as writer:
         for name, stream in flight.streams().items():
             writer.set_state(name, stream)
         for chunk in sim.run(flight.pose_at, duration_us, progress=bar.update if bar else None):
-            tw = time.perf_counter()
+            tw, cw = time.perf_counter(), time.process_time()
             writer.append(chunk)
             t_write += time.perf_counter() - tw
+            c_write += time.process_time() - cw
             n_events += len(chunk)
-        tw = time.perf_counter()
+        tw, cw = time.perf_counter(), time.process_time()
     t_write += time.perf_counter() - tw  # close(): ms_to_idx, state, attributes, rename
+    c_write += time.process_time() - cw
     if bar is not None:
         bar.close()
     seconds["camera"] = time.perf_counter() - t - t_write
     seconds["write"] = t_write
+    cpu["camera"] = time.process_time() - c - c_write
+    cpu["write"] = c_write
     if not report:
         return out_path
-    return SequenceReport(out_path, float(duration_s), n_events, seconds, _camera_report(sim.stats))
+    return SequenceReport(out_path, float(duration_s), n_events, seconds, _camera_report(sim.stats), cpu)
 
 
 def event_model_identity(dvs: DvsParams, stepping: SteppingParams) -> dict[str, str]:
@@ -179,7 +188,9 @@ def _envelope_dict(envelope) -> dict[str, Any]:
 
 def _camera_report(stats: CameraStats) -> dict[str, Any]:
     d = stats.as_dict()
-    d["seconds"] = {k: round(v, 4) for k, v in d["seconds"].items()}
+    for key in ("seconds", "cpu_seconds"):
+        if key in d:
+            d[key] = {k: round(v, 4) for k, v in d[key].items()}
     return d
 
 

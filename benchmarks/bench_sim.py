@@ -45,7 +45,10 @@ def run_case(scene: str, seconds: float, seed: int, resolution: str, path: Path,
     wall, cpu = time.perf_counter() - t, time.process_time() - c
     cam = rep.camera
     stage_cpu = cam.get("cpu_seconds", cam["seconds"])  # the reference times wall clock only
-    parts = {"flight": rep.cpu_seconds["flight"] + rep.cpu_seconds["scene"], "write": rep.cpu_seconds["write"]}
+    parts = {
+        "flight": rep.cpu_seconds["flight"] + rep.cpu_seconds["scene"],
+        "write": rep.cpu_seconds["write"],
+    }
     parts.update({k: stage_cpu[k] for k in ("render", "substeps", "events", "noise_sort", "pose")})
     parts["other"] = max(0.0, cpu - sum(parts.values()))
     ev = read_recording(path).events
@@ -88,7 +91,9 @@ def main() -> None:
         out = Path(tmp)
         for resolution in args.resolutions:  # warm-up: compile or load the cached kernels
             for cls in codes.values():
-                simulate_sequence("office", 0.05, 0, resolution, out / "w.h5", progress=False, camera_simulator=cls)
+                simulate_sequence(
+                    "office", 0.05, 0, resolution, out / "w.h5", progress=False, camera_simulator=cls
+                )
         print(f"camera simulator, {args.seconds:g} s of flight per run, seed {args.seed}, "
               f"numba threads {numba.get_num_threads()}")  # fmt: skip
         print(f"cores: {os.cpu_count()}, load average before: {os.getloadavg()[0]:.1f}")
@@ -108,8 +113,9 @@ def main() -> None:
                     }
                     cur, ref = r["current"], r["reference"]
                     print(
-                        f"{scene:8} {resolution:7} {cur['wall']:6.2f} {cur['cpu']:6.2f} {ref['wall']:7.2f} "
-                        f"{ref['cpu']:7.2f} {ref['cpu'] / cur['cpu']:5.2f} {ref['wall'] / cur['wall']:6.2f} | "
+                        f"{scene:8} {resolution:7} {cur['wall']:6.2f} {cur['cpu']:6.2f} "
+                        f"{ref['wall']:7.2f} {ref['cpu']:7.2f} {ref['cpu'] / cur['cpu']:5.2f} "
+                        f"{ref['wall'] / cur['wall']:6.2f} | "
                         + " ".join(f"{cur['share'][k]:6.1%}" for k in STAGES)
                         + f" | {cur['renders']:6.0f} {cur['samples'] / 1e3:5.0f}k "
                         f"{len(cur['events']) / args.seconds / 1e6:5.2f} "

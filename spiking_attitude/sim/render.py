@@ -436,7 +436,7 @@ def step_candidates(tile_axis, tile_radius, r_wc, cam, angle_margin, distance_ma
 @njit(inline="always")
 def _next_pow2(x):
     """Smallest power of two >= x (at least 1), as :func:`spiking_attitude.sim.substeps.next_pow2`."""
-    return 1 << int(math.ceil(math.log2(max(x, 1.0))))
+    return 1 << int(math.ceil(math.log2(max(x, 1.0))))  # noqa: RUF046 (numba: explicit int)
 
 
 @njit(parallel=True, fastmath=FASTMATH, cache=True)

@@ -63,7 +63,7 @@ def test_streamed_estimates_equal_the_model_on_batch_frames(model, batch_us):
     np.testing.assert_allclose(np.stack([e.values for e in out]), want, atol=1e-5)
     report = engine.stats.report()
     assert report["estimates"] == 12 and report["frames"] == 12
-    for stage in ("accumulate", "infer", "total"):
+    for stage in ("accumulate", "infer", "total", "infer_cpu"):
         lat = report["latency_ms"][stage]
         assert lat["p50"] is not None and 0 <= lat["p50"] <= lat["p99"] <= lat["max"]
 
@@ -206,7 +206,7 @@ def test_loopback_network_stream_of_a_real_recording(real_data):
     path = real_data / "dvxplorer_lite" / "static_imu.aedat4"
     replay = NetworkReplay(path, realtime=False)
     with replay:
-        source = DvNetworkSource(replay.host, replay.port, idle_timeout_s=1.5)
+        source = DvNetworkSource(replay.host, replay.port, idle_timeout_s=5.0)
         got = list(source)
     ev = RecordingReplay(path).recording.events
     assert (source.width, source.height) == (320, 240)

@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("cmd_evaluate", "evaluate a checkpoint on whole sequences"),
     "analyze": ("cmd_analyze", "spike activity, synaptic operations and energy of a checkpoint"),
     "export": ("cmd_export", "export a checkpoint to ONNX, NIR or Speck"),
+    "estimate": ("cmd_estimate", "estimates for an unlabeled recording, a network stream or a camera"),
     "fly": ("cmd_fly", "fly the simulator in closed loop with the network in place of the IMU"),
 }
 

@@ -22,7 +22,9 @@ Design choices:
 - **Latency per stage.** ``accumulate`` is the time spent binning the events of the batches that
   contributed to a frame (split evenly over the frames a batch finishes), ``infer`` the model step, and
   ``total`` the time from the moment the batch that finished the frame was handed to :meth:`push`
-  until the estimate is out (it includes the wait behind earlier frames of the same batch). A frame
+  until the estimate is out (it includes the wait behind earlier frames of the same batch); these are
+  wall-clock times. ``infer_cpu`` is the CPU time of the model step in the calling thread, which on a
+  loaded machine (other processes taking the cores) separates the model's cost from the wait. A frame
   whose ``total`` exceeds ``deadline_us`` (default: one frame period, the time before the next frame is
   due) is a *missed deadline*: counted and reported, never waited on or retried, so the loop never
   blocks. A backlog (the engine fell behind a live source) is bounded by ``max_backlog_frames``: the
@@ -50,7 +52,7 @@ from spiking_attitude.errors import InputError
 from spiking_attitude.events import EventArray, FrameAccumulator
 
 BURST_POLICIES = ("cap", "drop")
-STAGES = ("accumulate", "infer", "total")
+STAGES = ("accumulate", "infer", "total", "infer_cpu")
 PERCENTILES = (50, 90, 99, 99.9)
 
 
@@ -246,9 +248,11 @@ class EngineStats:
     resets: int = 0
     latency_s: dict[str, list[float]] = field(default_factory=lambda: {s: [] for s in STAGES})
 
-    def record(self, accumulate_s: float, infer_s: float, total_s: float, deadline_s: float) -> bool:
+    def record(
+        self, accumulate_s: float, infer_s: float, total_s: float, deadline_s: float, infer_cpu_s: float = 0.0
+    ) -> bool:
         """Add one frame's stage times; True when its deadline was missed."""
-        for name, value in zip(STAGES, (accumulate_s, infer_s, total_s)):
+        for name, value in zip(STAGES, (accumulate_s, infer_s, total_s, infer_cpu_s)):
             self.latency_s[name].append(float(value))
         missed = total_s > deadline_s
         self.deadlines_missed += int(missed)
@@ -397,7 +401,7 @@ class StreamingEngine:
         for j in range(start, n):
             k = first + j
             dropped = k in self._over and cfg.burst_policy == "drop"
-            t_infer = self.clock()
+            t_infer, cpu_infer = self.clock(), time.thread_time()
             if dropped:
                 values = self._last.copy()
                 self.stats.burst_frames_dropped += 1
@@ -408,7 +412,7 @@ class StreamingEngine:
             now = self.clock()
             infer_s = now - t_infer
             total_s = now - arrived
-            missed = self.stats.record(share, infer_s, total_s, deadline_s)
+            missed = self.stats.record(share, infer_s, total_s, deadline_s, time.thread_time() - cpu_infer)
             self.stats.frames += 1
             out.append(
                 EngineEstimate(

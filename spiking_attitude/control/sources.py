@@ -155,7 +155,7 @@ class DvNetworkSource(_DvLive):
     """Events from a ``dv.io.NetworkReader`` on ``host:port`` (DV's network output, a NetworkWriter)."""
 
     def __init__(
-        self, host: str, port: int, duration_s: float | None = None, idle_timeout_s: float = 2.0
+        self, host: str, port: int, duration_s: float | None = None, idle_timeout_s: float = 5.0
     ) -> None:
         dv = _require_dv()
         try:
@@ -174,7 +174,7 @@ class DvCameraSource(_DvLive):
     """Events from a USB camera (``dv.io.CameraCapture``; ``name`` selects one camera, "" the first)."""
 
     def __init__(
-        self, camera: str = "", duration_s: float | None = None, idle_timeout_s: float = 2.0
+        self, camera: str = "", duration_s: float | None = None, idle_timeout_s: float = 5.0
     ) -> None:
         dv = _require_dv()
         try:
@@ -214,8 +214,14 @@ class NetworkReplay:
         self.writer = dv.io.NetworkWriter(
             host, self.port, dv.io.Stream.EventStream(0, "events", name, resolution)
         )
-        self._dv = dv
         self.sent = 0
+        # stores are built before any client connects, so sending is not slowed by Python loops
+        self._stores = []
+        for batch in batches(self.events, self.batch_us):
+            store = dv.EventStore()
+            for t, x, y, p in zip(batch.t.tolist(), batch.x.tolist(), batch.y.tolist(), batch.p.tolist()):
+                store.push_back(t + self.origin, x, y, bool(p))
+            self._stores.append((int(batch.t[-1]), len(batch), store))
         self._thread = threading.Thread(target=self._send, daemon=True)
 
     def __enter__(self) -> NetworkReplay:
@@ -233,16 +239,13 @@ class NetworkReplay:
         while self.writer.getClientCount() == 0 and time.perf_counter() < deadline:
             time.sleep(0.005)
         started = time.perf_counter()
-        for batch in batches(self.events, self.batch_us):
-            store = self._dv.EventStore()
-            for t, x, y, p in zip(batch.t.tolist(), batch.x.tolist(), batch.y.tolist(), batch.p.tolist()):
-                store.push_back(t + self.origin, x, y, bool(p))
+        for t_last, n, store in self._stores:
             if self.realtime:
-                wait = batch.t[-1] * 1e-6 - (time.perf_counter() - started)
+                wait = t_last * 1e-6 - (time.perf_counter() - started)
                 if wait > 0:
                     time.sleep(wait)
             self.writer.writeEvents(store)
-            self.sent += len(batch)
+            self.sent += n
         # let the queue drain before the writer goes away with the thread's owner
         deadline = time.perf_counter() + 5.0
         while self.writer.getQueuedPacketCount() > 0 and time.perf_counter() < deadline:

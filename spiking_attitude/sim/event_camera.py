@@ -224,13 +224,21 @@ class EventCameraSimulator:
         illumination: Callable[[float], float] | None = None,
         chunk_events: int = 1 << 19,
         progress: Callable[[int], None] | None = None,
+        step_boundary_us: int | None = None,
+        pose_table: PoseTable | None = None,
     ) -> Iterator[EventArray]:
-        """Yield time-sorted event chunks covering ``[0, duration_us]``."""
+        """Yield time-sorted event chunks covering ``[0, duration_us]``.
+
+        For a camera in a closed loop (``spiking_attitude.control.closed_loop``): ``step_boundary_us``
+        ends every whole render step at or before the next multiple of it (a frame boundary, so no step
+        needs poses past a frame the controller has not yet seen), and ``pose_table`` replaces the
+        look-ahead :class:`PoseTable` of ``pose_at`` with any object with the same ``poses(times)``.
+        """
         cam, sp, params = self.camera, self.stepping, self.params
         width, n_pix = cam.width, cam.n_pixels
         rng = np.random.default_rng([self.seed, 11])
         gain = illumination or (lambda _t: 1.0)
-        table = PoseTable(pose_at, duration_us)
+        table = pose_table if pose_table is not None else PoseTable(pose_at, duration_us)
         buf0, buf1 = self.renderer.new_buffers(), self.renderer.new_buffers()
         r, p = self._poses(table, np.array([0.0, min(duration_us, 1000)]))
         tr = time.perf_counter()
@@ -258,6 +266,8 @@ class EventCameraSimulator:
             dt = max(sp.min_step_us, int(dt))
             while True:
                 t1 = int(min(duration_us, t0 + dt))
+                if step_boundary_us is not None:
+                    t1 = min(t1, (t0 // step_boundary_us + 1) * step_boundary_us)
                 rr, pp = self._poses(table, np.array([float(t1)]))
                 r1, p1 = rr[0], pp[0]
                 tr = time.perf_counter()

@@ -130,3 +130,48 @@ def real_data() -> Path:
     if not REAL_DATA.is_dir():
         pytest.skip(f"real recordings not found at {REAL_DATA} (../shared/data/real from the repository)")
     return REAL_DATA
+
+
+@pytest.fixture
+def served_recording():
+    """``serve(path) -> (host, port, process)``: experiments/serve_recording.py in a process of its own
+    (a dv-processing NetworkWriter on 127.0.0.1, a free port), stopped at the end of the test."""
+    import os
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    root = Path(__file__).resolve().parents[1]
+    procs = []
+
+    def serve(path, realtime: bool = True):
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            port = s.getsockname()[1]
+        cmd = [
+            sys.executable,
+            str(root / "experiments" / "serve_recording.py"),
+            str(path),
+            "--port",
+            str(port),
+        ]
+        if not realtime:
+            cmd.append("--as-fast-as-possible")
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")])),
+        }
+        proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
+        procs.append(proc)
+        line = proc.stderr.readline()  # "serving ..." once the writer listens
+        assert line.startswith("serving"), line
+        time.sleep(0.2)
+        return "127.0.0.1", port, proc
+
+    yield serve
+    for proc in procs:
+        try:
+            proc.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            proc.kill()

@@ -18,7 +18,7 @@ from spiking_attitude.control import (
     apply_event_budget,
 )
 from spiking_attitude.control.engine import padded, percentiles_ms
-from spiking_attitude.control.sources import DvNetworkSource, NetworkReplay, RecordingReplay, batches
+from spiking_attitude.control.sources import DvNetworkSource, RecordingReplay, batches
 from spiking_attitude.errors import InputError
 from spiking_attitude.events import EventArray, to_frames
 
@@ -199,18 +199,20 @@ def test_replay_reads_every_format_the_readers_know(real_data, tmp_path):
     assert "imu/gyro" in dvx.recording.state
 
 
-def test_loopback_network_stream_of_a_real_recording(real_data):
-    """A dv.io.NetworkWriter replays the real DVXplorer recording on 127.0.0.1; a NetworkReader source
-    receives every event, in order, with the recording's timing."""
+def test_loopback_network_stream_of_a_real_recording(real_data, served_recording):
+    """A dv.io.NetworkWriter (experiments/serve_recording.py) replays the real DVXplorer recording on
+    127.0.0.1; a NetworkReader source receives every event, in order, with the recording's timing."""
     pytest.importorskip("dv_processing")
     path = real_data / "dvxplorer_lite" / "static_imu.aedat4"
-    replay = NetworkReplay(path, realtime=False)
-    with replay:
-        source = DvNetworkSource(replay.host, replay.port, idle_timeout_s=5.0)
-        got = list(source)
+    host, port, proc = served_recording(path, realtime=False)
+    source = DvNetworkSource(host, port, idle_timeout_s=5.0)
+    got = list(source)
+    size = (source.width, source.height)
+    del source  # disconnects: the server exits once its client has left
+    assert "sent 111954 events" in proc.stderr.read()
     ev = RecordingReplay(path).recording.events
-    assert (source.width, source.height) == (320, 240)
-    assert sum(len(b) for b in got) == len(ev) == replay.sent
+    assert size == (320, 240)
+    assert sum(len(b) for b in got) == len(ev)
     t = np.concatenate([b.t for b in got])
     np.testing.assert_array_equal(t, ev.t - ev.t[0])
     np.testing.assert_array_equal(np.concatenate([b.x for b in got]), ev.x)

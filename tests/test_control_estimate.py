@@ -95,31 +95,15 @@ def test_estimate_on_the_real_recordings(real_data, tmp_path):
     assert gyro["axes"]["camera_x"]["rmse_dps"] is not None and (tmp_path / "dvx_gyro.png").is_file()
 
 
-def test_estimate_on_the_loopback_network_stream(real_data, tmp_path):
-    """A NetworkWriter on 127.0.0.1 replays the real DVXplorer recording in real time; the command
-    reads it through dv.io.NetworkReader like a live camera."""
+def test_estimate_on_the_loopback_network_stream(real_data, tmp_path, served_recording):
+    """experiments/serve_recording.py (a NetworkWriter on 127.0.0.1) replays the real DVXplorer
+    recording in real time; the command reads it through dv.io.NetworkReader like a live camera."""
     pytest.importorskip("dv_processing")
-    from spiking_attitude.control.sources import NetworkReplay
-
-    path = real_data / "dvxplorer_lite" / "static_imu.aedat4"
-    with NetworkReplay(path, realtime=True) as replay:
-        url = f"dv://{replay.host}:{replay.port}"
-        out = str(tmp_path / "live")
-        code = main(
-            [
-                "estimate",
-                "--checkpoint",
-                "vision",
-                url,
-                "--out",
-                out,
-                "--adapt",
-                "crop-pad",
-                "--duration",
-                "10",
-            ]
-        )
-    assert code == 0
+    host, port, proc = served_recording(real_data / "dvxplorer_lite" / "static_imu.aedat4")
+    out = str(tmp_path / "live")
+    args = ["--out", out, "--adapt", "crop-pad", "--duration", "10"]
+    assert main(["estimate", "--checkpoint", "vision", f"dv://{host}:{port}", *args]) == 0
     summary = json.loads((tmp_path / "live.json").read_text())
     assert summary["source"] == "DvNetworkSource" and summary["recording_size"] == [320, 240]
-    assert summary["frames"] >= 100 and summary["engine"]["events_in"] == replay.sent == 111954
+    assert summary["frames"] >= 100 and summary["engine"]["events_in"] == 111954
+    assert "sent 111954 events" in proc.stderr.read()

@@ -35,6 +35,8 @@ Design choices:
   model is not stepped (its state is not advanced by an outlier), the previous estimate is repeated
   and marked ``dropped``. Both count the bursts and the events discarded. ``event_budget=None``
   (default) has no budget.
+- **Warm-up**: the engine compiles the binning kernel and runs one model step when it is built (then
+  starts from the initial state), so the latency statistics are the steady state's, not a compiler's.
 - **State is reset only on request** (:meth:`StreamingEngine.reset`): a gap in the stream, a burst or a
   missed deadline never resets the recurrent memory; an empty window is a zero frame, as in training.
 """
@@ -326,12 +328,25 @@ class StreamingEngine:
                 f"frames of the model's shape {tuple(stepper.input_shape)}",
                 f"{tuple(shape)} from a {width}x{height} stream with {self.adaptation.describe()}",
             )
+        self._warm_up()
         self.stats = EngineStats()
         self._seen: dict[int, int] = {}
         self._over: set[int] = set()
         self._counted: dict[int, int] = {}
         self._pending_accumulate_s = 0.0
         self._last = np.zeros(4)
+
+    def _warm_up(self) -> None:
+        """Compile the binning kernel and run one model step before the stream, so the first frames'
+        latency is the steady state's (numba compiles, or loads its cache, on the first call), then start
+        from the model's initial state."""
+        g = self.accumulator.geometry
+        scratch = FrameAccumulator(g.width, g.height, 1000, g.subsample, g.crop, dtype=np.float32)
+        scratch.push(EventArray.from_arrays([0], [0], [0], [1], g.width, g.height))
+        scratch.flush(1000)
+        frame = padded(scratch.pop(), self.adaptation.pad)
+        self.stepper(np.zeros_like(frame[:1]))
+        self.stepper.reset()
 
     @property
     def width(self) -> int:

@@ -129,9 +129,7 @@ def run_estimates(
     source, stepper: Stepper, config: EngineConfig, adaptation: InputAdaptation, progress=None
 ) -> EstimateRun:
     """Stream ``source`` through a fresh engine (reset state) to its end."""
-    engine = StreamingEngine(stepper, config, source.width, source.height, adaptation)
-    engine.reset()
-    engine.stats.resets = 0  # the start of a run is not a user reset
+    engine = StreamingEngine(stepper, config, source.width, source.height, adaptation)  # initial state
     out = []
     for batch in source:
         out += engine.push(batch)

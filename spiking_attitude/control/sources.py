@@ -187,7 +187,10 @@ class DvCameraSource(_DvLive):
 
 class NetworkReplay:
     """Serve a recording's events with a ``dv.io.NetworkWriter`` on ``host:port`` (a stand-in for a
-    camera on the network: DV's output module speaks the same protocol).
+    camera on the network: DV's output module speaks the same protocol). Run it in a process of its own
+    (``experiments/serve_recording.py``), not beside a reader in the same process: dv-processing's I/O
+    threads call back into Python, and a writer or reader destroyed while the other's I/O thread waits
+    for the GIL deadlocks.
 
     Events go out in batches of ``batch_us`` on the recording's original clock (``t_origin_us`` added
     back), paced in real time unless ``realtime=False``; sending starts when the first client has

@@ -216,3 +216,17 @@ def test_loopback_network_stream_of_a_real_recording(real_data, served_recording
     t = np.concatenate([b.t for b in got])
     np.testing.assert_array_equal(t, ev.t - ev.t[0])
     np.testing.assert_array_equal(np.concatenate([b.x for b in got]), ev.x)
+
+
+def test_the_simulator_as_a_source(model):
+    from spiking_attitude.control.sources import SimulatedCamera
+
+    source = SimulatedCamera("arena", 0.1, seed=1, resolution="quarter")
+    engine = StreamingEngine(TorchStepper(model), EngineConfig(), source.width, source.height)
+    out = []
+    for chunk in source:
+        out += engine.push(chunk)
+    out += engine.finish(source.end_us)
+    assert [e.index for e in out] == list(range(20))
+    counted = sum(e.n_events for e in out)
+    assert 0 < counted <= engine.stats.events_in  # an event at exactly 100 ms opens frame 20

@@ -6,8 +6,8 @@ For every scene x rate x delay (default: arena, office, outdoor x 100, 200, 500 
 ``spiking-attitude fly`` into ``OUT/<scene>_<rate>hz_<delay>ms/`` and writes ``OUT/fly_sweep.md`` and
 ``OUT/fly_sweep.json``: stable or when and why not, max |roll| and |pitch|, max distance from the hold
 point, the network's attitude and rate error against the true state (bias, std, share within the
-paper's +-3 deg and +-18 deg/s), the runtime's total latency p99 and missed deadlines, and the wall
-time. The flight controller's own estimate (``--estimator fc``) is flown once per scene as the
+paper's +-3 deg and +-18 deg/s), the model step's CPU time (p50), the runtime's total wall-clock
+latency p99 and missed deadlines, and the wall time. The flight controller's own estimate (``--estimator fc``) is flown once per scene as the
 baseline row.
 
 Design choices:
@@ -79,6 +79,7 @@ def row(summary: dict[str, Any]) -> list[str]:
     d = summary.get("divergence")
     stable = "yes" if summary["stable"] else f"no: {d['reason']} at {d['time_s']:.2f} s" if d else "no"
     lat = ((summary.get("latency_ms") or {}).get("total")) or {}
+    cpu = ((summary.get("latency_ms") or {}).get("infer_cpu")) or {}
     est = summary["estimator"]
     return [
         summary["scene"],
@@ -92,6 +93,7 @@ def row(summary: dict[str, Any]) -> list[str]:
         f"{num(err['attitude']['within_paper_band'], '.0%')}",
         f"{num(err['rate']['mean'], '+.1f')} / {num(err['rate']['std'], '.1f')} / "
         f"{num(err['rate']['within_paper_band'], '.0%')}",
+        num(cpu.get("p50"), ".2f"),
         num(lat.get("p99"), ".2f"),
         num(summary.get("deadlines_missed"), "d"),
         f"{summary['wall_s']:.0f}",
@@ -108,6 +110,7 @@ HEADER = [
     "max distance [m]",
     "attitude error bias / std [deg] / within +-3",
     "rate error bias / std [deg/s] / within +-18",
+    "model step CPU p50 [ms]",
     "latency p99 [ms]",
     "deadlines missed",
     "wall [s]",

@@ -7,8 +7,8 @@ For every scene x rate x delay (default: arena, office, outdoor x 100, 200, 500 
 ``OUT/fly_sweep.json``: stable or when and why not, max |roll| and |pitch|, max distance from the hold
 point, the network's attitude and rate error against the true state (bias, std, share within the
 paper's +-3 deg and +-18 deg/s), the model step's CPU time (p50), the runtime's total wall-clock
-latency p99 and missed deadlines, and the wall time. The flight controller's own estimate (``--estimator fc``) is flown once per scene as the
-baseline row.
+latency p99 and missed deadlines, and the wall time. The flight controller's own estimate
+(``--estimator fc``) is flown once per scene as the baseline row.
 
 Design choices:
 - One command, rerun on a new checkpoint: a finished flight (its ``flight.json``) is kept when the

@@ -107,3 +107,27 @@ def test_estimate_on_the_loopback_network_stream(real_data, tmp_path, served_rec
     assert summary["source"] == "DvNetworkSource" and summary["recording_size"] == [320, 240]
     assert summary["frames"] >= 100 and summary["engine"]["events_in"] == 111954
     assert "sent 111954 events" in proc.stderr.read()
+
+
+def test_onnxruntime_backend_from_the_command_line(real_data, tmp_path):
+    pytest.importorskip("onnxruntime")
+    rec = str(real_data / "ecd_shapes_rotation")
+    for backend in ("torch", "onnxruntime"):
+        args = [
+            "estimate",
+            "--checkpoint",
+            "vision",
+            rec,
+            "--out",
+            str(tmp_path / backend),
+            "--adapt",
+            "crop-pad",
+        ]
+        assert main([*args, "--backend", backend]) == 0
+    a = np.loadtxt(tmp_path / "torch.csv", delimiter=",", skiprows=1, ndmin=2)
+    b = np.loadtxt(tmp_path / "onnxruntime.csv", delimiter=",", skiprows=1, ndmin=2)
+    np.testing.assert_allclose(a, b, atol=1e-4)
+    assert (
+        json.loads((tmp_path / "onnxruntime.json").read_text())["engine"]["config"]["backend"]
+        == "onnxruntime"
+    )

@@ -73,9 +73,11 @@ def _stepper(args):
 
     from deployment.onnx import OnnxStreamingRunner, export_onnx
 
-    tmp = Path(tempfile.mkdtemp(prefix="estimate-onnx-"))
-    path = export_onnx(model, tmp / "model.onnx")
-    return RunnerStepper(OnnxStreamingRunner(path, intra_op_threads=args.threads)), options, described
+    with tempfile.TemporaryDirectory(prefix="estimate-onnx-") as tmp:  # the session holds the graph
+        runner = OnnxStreamingRunner(
+            export_onnx(model, Path(tmp) / "model.onnx"), intra_op_threads=args.threads
+        )
+    return RunnerStepper(runner), options, {**described, "backend": "onnxruntime (exported on the fly)"}
 
 
 def _source(args):

@@ -174,6 +174,15 @@ def model_card(
         f'- Load: `spiking_attitude.load_checkpoint("{name}")`, or `--checkpoint {name}` on any command.',
         f"- Trained: {progress.get('step')} optimiser steps ({progress.get('frames_seen')} frames), "
         f"best validation loss {progress.get('best_val_loss')} at step {progress.get('best_step')}.",
+        *(
+            [
+                f"- Started from `{prov['init'].get('checkpoint')}` (step {prov['init'].get('step')} of its "
+                f"own training, git `{str(prov['init'].get('git_revision'))[:12]}`, SHA-256 "
+                f"`{str(prov['init'].get('sha256'))[:16]}...`), not from scratch."
+            ]
+            if isinstance(prov.get("init"), dict)
+            else []
+        ),
         code_line(prov),
         f"- Labels: `{stats.get('labels', 'fc')}`; mean training label (rad, rad/s), the reference "
         f"predictor: {stats.get('label_mean')}.",

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduce the shipped pretrained estimators (spiking_attitude/pretrained/{vision,vision_snn,speck}.pt)
 # on a CPU: simulate each model's training dataset (the one its train_<name>_ship.yaml reads), train
-# it, score it on the held-out test flights (dataset_heldout.yaml: the unseen east part of the arena,
+# it, score it on the held-out test flights (dataset_heldout_quarter.yaml: the unseen east part of the arena,
 # office, outdoor, poster; experiments/evaluate_heldout.py) and ship the checkpoint with its model card
 # (the card's status line, which says how good it is, is written by hand: --status).
 # Run from the repository root:  bash experiments/train_shipped.sh [name ...]
@@ -19,15 +19,20 @@ print(pathlib.Path(load_config(sys.argv[1], check_data_files=False).data["splits
 }
 
 # Finished files are kept, so these are cheap when the datasets exist.
-spiking-attitude simulate-dataset --config experiments/configs/dataset_heldout.yaml --out data/heldout --workers 2
+spiking-attitude simulate-dataset --config experiments/configs/dataset_heldout_quarter.yaml --out data/heldout_quarter --workers 2
 for name in "${names[@]}"; do
     dataset=$(dataset_of "experiments/configs/train_${name}_ship.yaml")
     spiking-attitude simulate-dataset --config "experiments/configs/dataset_${dataset}.yaml" \
         --out "data/${dataset}" --workers 2
+    # vision and vision_snn start from the estimators shipped on 2026-12-17 (their configs' model.init)
+    if [ "$name" != speck ] && [ ! -f "runs/init/${name}_2026-12-17.pt" ]; then
+        mkdir -p runs/init
+        git show "bba61c4:spiking_attitude/pretrained/${name}.pt" > "runs/init/${name}_2026-12-17.pt"
+    fi
     run="runs/${name}_ship"
     if [ -f "$run/last.pt" ]; then resume=(--resume); else resume=(); fi
     spiking-attitude train --config "experiments/configs/train_${name}_ship.yaml" --out "$run" "${resume[@]}"
-    python experiments/evaluate_heldout.py "$run/best.pt" --data data/heldout --out "$run/heldout" --no-progress
+    python experiments/evaluate_heldout.py "$run/best.pt" --data data/heldout_quarter --out "$run/heldout" --no-progress
     held="$run/heldout/${name}_ship"
     python experiments/ship_pretrained.py "$run" --name "$name" --metrics "$held/test_arena/metrics.json" \
         --also "office=$held/test_office/metrics.json" --also "outdoor=$held/test_outdoor/metrics.json" \

@@ -109,6 +109,8 @@ def test_ship_config_is_the_config_the_shipped_estimator_was_trained_with(name):
     plain, recorded = config.to_plain(), record["config"]
     for section in (plain, recorded):  # the data was at the repository root of whoever trained
         section["data"]["splits"] = "/".join(section["data"]["splits"].split("/")[-3:])
+        if section["model"].get("init"):  # relative to the run (record) or absolute (loaded config)
+            section["model"]["init"] = "/".join(str(section["model"]["init"]).split("/")[-2:])
     differences = config_differences(recorded, plain, config_defaults())  # a later field at its default
     assert all(field == "optim.max_steps" for field, _, _ in differences), differences
     assert record["progress"]["step"] <= config.optim.max_steps

@@ -1,13 +1,12 @@
 # The held-out test flights of the shipped estimators: simulated with seeds no other config uses, never
 # trained on and never used to select a model or tune a recipe (validation flights do that). Stored at
-# quarter resolution, as the shipped estimators read (half resolution costs about 5x the simulation:
-# a half-resolution model needs this config with `resolution: half` and another output folder).
+# half resolution; a quarter-resolution model reads them subsampled by 2 (the every-fourth-pixel grid).
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_heldout.yaml --out data/heldout
 # 60 s of arena flight over four seeds in the unseen east part of the arena (training flights stay in
 # the west part), and 20 s each of office, outdoor and poster (two flights of 10 s each).
 name: heldout
-description: held-out test flights (arena east part, office, outdoor, poster), quarter resolution
-resolution: quarter
+description: held-out test flights (arena east part, office, outdoor, poster), half resolution
+resolution: half
 scene_seed: 0
 camera_seed: 0
 splits:

@@ -10,8 +10,8 @@
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_recipe_cpu_10min.yaml --out data/recipe_cpu_10min --workers 2
 #   git show bba61c4:spiking_attitude/pretrained/vision.pt > runs/init/vision_2026-12-17.pt
 #   spiking-attitude train --config experiments/configs/train_vision_ship.yaml --out runs/vision_ship
-#   spiking-attitude simulate-dataset --config experiments/configs/dataset_heldout.yaml --out data/heldout
-#   python experiments/evaluate_heldout.py runs/vision_ship/best.pt --data data/heldout --out runs/vision_ship/heldout
+#   spiking-attitude simulate-dataset --config experiments/configs/dataset_heldout_quarter.yaml --out data/heldout_quarter
+#   python experiments/evaluate_heldout.py runs/vision_ship/best.pt --data data/heldout_quarter --out runs/vision_ship/heldout
 extends: recipes/cpu.yaml
 model:
   name: vision

@@ -70,3 +70,4 @@ nav:
       - Errors: api/errors.md
   - Log:
       - "2026-12-17: estimators and training": log/2026-12-17-estimators-training.md
+      - "2026-12-22: the CPU recipe and the reshipped estimators": log/2026-12-22-recipe.md

@@ -229,3 +229,29 @@ def test_dataset_config_errors_name_the_field(change, field):
         parse_config({**tiny_config(), **change}, "bad.yaml")
     assert exc.value.source == "bad.yaml"
     assert exc.value.field == field
+
+
+def test_a_dataset_worker_reports_simulated_time_as_it_goes(tmp_path):
+    """simulate-dataset's bar moves with the simulated time inside a worker, not only when a whole
+    sequence ends: the worker's job puts (index, microseconds) increments on the shared queue while
+    it simulates, and they add up to the sequence's length."""
+    import queue
+
+    from spiking_attitude.sim.dataset import _run_job
+
+    config = parse_config(
+        {
+            "name": "progress",
+            "resolution": "quarter",
+            "splits": {"train": [{"scene": "arena", "duration_s": 0.3, "seeds": [5]}]},
+        },
+        "inline",
+    )
+    increments = queue.SimpleQueue()
+    _run_job(config.jobs[0], config, str(tmp_path), increments, index=7)
+    items = []
+    while not increments.empty():
+        items.append(increments.get())
+    assert len(items) >= 2  # several increments, not one at the end
+    assert {index for index, _ in items} == {7}
+    assert sum(us for _, us in items) == pytest.approx(0.3e6, rel=0.05)

@@ -44,8 +44,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import queue as queue_module
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -266,10 +267,15 @@ def _worker_init(threads: int) -> None:
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
-def _run_job(job: SequenceJob, config: DatasetConfig, out_dir: str) -> dict[str, Any]:
+def _run_job(
+    job: SequenceJob, config: DatasetConfig, out_dir: str, progress_queue: Any = None, index: int = 0
+) -> dict[str, Any]:
+    """Simulate one sequence; with ``progress_queue`` (a queue shared with the parent process) put
+    ``(index, microseconds)`` on it as the simulated time advances."""
     from spiking_attitude.sim.flight import FlightConfig
     from spiking_attitude.sim.simulate import simulate_sequence
 
+    on_progress = None if progress_queue is None else (lambda us: progress_queue.put((index, int(us))))
     t = time.perf_counter()
     rep = simulate_sequence(
         job.scene,
@@ -286,6 +292,7 @@ def _run_job(job: SequenceJob, config: DatasetConfig, out_dir: str) -> dict[str,
         envelope=_envelope_for(job, config.scene_seed, config.source) if job.envelope else None,
         progress=False,
         report=True,
+        on_progress=on_progress,
     )
     return {"n_events": rep.n_events, "wall_s": round(time.perf_counter() - t, 2)}
 
@@ -348,26 +355,60 @@ def generate_dataset(
             total=sum(config.jobs[i].duration_s for i in todo), desc=f"dataset {config.name}", unit="sim s"
         )
     t0 = time.perf_counter()
+    shown: dict[int, float] = {}  # simulated seconds of each sequence already on the bar
+
+    def advance(index: int, seconds: float) -> None:
+        if bar is None:
+            return
+        step = max(0.0, min(seconds, config.jobs[index].duration_s - shown.get(index, 0.0)))
+        shown[index] = shown.get(index, 0.0) + step
+        bar.update(step)
+
     if workers <= 1 or len(todo) <= 1:
+        local = queue_module.SimpleQueue() if bar is not None else None
         for index in todo:
-            results[index] = _run_job(config.jobs[index], config, str(out))
-            if bar is not None:
-                bar.update(config.jobs[index].duration_s)
+            results[index] = _run_job(config.jobs[index], config, str(out), local, index)
+            while local is not None and not local.empty():
+                item, us = local.get()
+                advance(item, us / 1e6)
+            advance(index, config.jobs[index].duration_s)
     else:
         import multiprocessing
 
         threads = max(1, (os.cpu_count() or 1) // workers)
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(
-            workers, mp_context=context, initializer=_worker_init, initargs=(threads,)
-        ) as pool:
-            futures = {pool.submit(_run_job, config.jobs[i], config, str(out)): i for i in todo}
-            for future in as_completed(futures):
-                index = futures[future]
-                results[index] = future.result()
-                if bar is not None:
-                    bar.update(config.jobs[index].duration_s)
+        manager = context.Manager() if bar is not None else None
+        shared = manager.Queue() if manager is not None else None
+
+        def drain() -> None:
+            while shared is not None:
+                try:
+                    item, us = shared.get_nowait()
+                except queue_module.Empty:
+                    return
+                advance(item, us / 1e6)
+
+        try:
+            with ProcessPoolExecutor(
+                workers, mp_context=context, initializer=_worker_init, initargs=(threads,)
+            ) as pool:
+                futures = {
+                    pool.submit(_run_job, config.jobs[i], config, str(out), shared, i): i for i in todo
+                }
+                pending = set(futures)
+                while pending:
+                    done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                    drain()
+                    for future in done:
+                        index = futures[future]
+                        results[index] = future.result()
+                        advance(index, config.jobs[index].duration_s)
+        finally:
+            if manager is not None:
+                manager.shutdown()
     if bar is not None:
+        bar.n = bar.total  # the float increments' rounding, not a lost second
+        bar.refresh()
         bar.close()
     manifest = {
         "format": MANIFEST_FORMAT,

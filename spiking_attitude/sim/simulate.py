@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -86,6 +87,7 @@ def simulate_sequence(
     progress: bool = True,
     report: bool = False,
     camera_simulator: type = EventCameraSimulator,
+    on_progress: Callable[[int], None] | None = None,
 ) -> Path | SequenceReport:
     """Simulate ``duration_s`` seconds of flight in ``scene`` and write one HDF5 sequence.
 
@@ -137,7 +139,8 @@ def simulate_sequence(
     with RecordingWriter(out_path, camera.width, camera.height, attrs) as writer:
         for name, stream in flight.streams().items():
             writer.set_state(name, stream)
-        for chunk in sim.run(flight.pose_at, duration_us, progress=bar.update if bar else None):
+        update = bar.update if bar is not None else on_progress
+        for chunk in sim.run(flight.pose_at, duration_us, progress=update):
             tw, cw = time.perf_counter(), time.process_time()
             writer.append(chunk)
             t_write += time.perf_counter() - tw

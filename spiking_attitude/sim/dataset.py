@@ -267,6 +267,18 @@ def _worker_init(threads: int) -> None:
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
 
 
+class _DirectProgress:
+    """The queue interface of ``_run_job``'s progress for a job run in this process: each
+    ``(index, microseconds)`` goes straight to the bar instead of through a queue."""
+
+    def __init__(self, advance) -> None:
+        self._advance = advance
+
+    def put(self, item: tuple[int, int]) -> None:
+        index, us = item
+        self._advance(index, us / 1e6)
+
+
 def _run_job(
     job: SequenceJob, config: DatasetConfig, out_dir: str, progress_queue: Any = None, index: int = 0
 ) -> dict[str, Any]:
@@ -365,12 +377,9 @@ def generate_dataset(
         bar.update(step)
 
     if workers <= 1 or len(todo) <= 1:
-        local = queue_module.SimpleQueue() if bar is not None else None
+        direct = _DirectProgress(advance) if bar is not None else None  # the bar moves during the job
         for index in todo:
-            results[index] = _run_job(config.jobs[index], config, str(out), local, index)
-            while local is not None and not local.empty():
-                item, us = local.get()
-                advance(item, us / 1e6)
+            results[index] = _run_job(config.jobs[index], config, str(out), direct, index)
             advance(index, config.jobs[index].duration_s)
     else:
         import multiprocessing

@@ -24,11 +24,7 @@ for name in "${names[@]}"; do
     dataset=$(dataset_of "experiments/configs/train_${name}_ship.yaml")
     spiking-attitude simulate-dataset --config "experiments/configs/dataset_${dataset}.yaml" \
         --out "data/${dataset}" --workers 2
-    # vision and vision_snn start from the estimators shipped on 2026-12-17 (their configs' model.init)
-    if [ "$name" != speck ] && [ ! -f "runs/init/${name}_2026-12-17.pt" ]; then
-        mkdir -p runs/init
-        git show "bba61c4:spiking_attitude/pretrained/${name}.pt" > "runs/init/${name}_2026-12-17.pt"
-    fi
+    # vision and vision_snn start from the estimators shipped on 2026-12-17 (model.init: experiments/init/)
     run="runs/${name}_ship"
     if [ -f "$run/last.pt" ]; then resume=(--resume); else resume=(); fi
     spiking-attitude train --config "experiments/configs/train_${name}_ship.yaml" --out "$run" "${resume[@]}"

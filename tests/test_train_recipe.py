@@ -189,6 +189,26 @@ def test_a_fine_tune_keeps_the_starting_checkpoints_statistics(tmp_path, files):
     assert not np.allclose(a["data"]["label_mean"], b["data"]["label_mean"])
 
 
+def test_a_run_from_init_validates_its_starting_weights_first(tmp_path, files):
+    """Step 0 of a warm start is validated, so best.pt is the start when training only makes it worse
+    (here: a learning rate that wrecks the weights); a run from scratch does not validate at step 0."""
+    first = load_config(make_config(tmp_path, files, "a.yaml", optim={"max_steps": 3}))
+    scratch = train(first, tmp_path / "a")
+    assert scratch.validation[0]["step"] > 0
+    second = make_config(tmp_path, files, "b.yaml", optim={"max_steps": 2, "lr": 10.0})
+    data = yaml.safe_load(second.read_text())
+    data["model"]["init"] = str(tmp_path / "a" / "last.pt")
+    second.write_text(yaml.safe_dump(data))
+    result = train(load_config(second), tmp_path / "b")
+    assert [v["step"] for v in result.validation] == [0, 2]
+    assert result.validation[0]["loss"] < result.validation[-1]["loss"]
+    best = torch.load(tmp_path / "b" / "best.pt", weights_only=True)
+    start = torch.load(tmp_path / "a" / "last.pt", weights_only=True)
+    assert best["progress"]["step"] == 0
+    for key, value in start["state_dict"].items():
+        assert torch.equal(best["state_dict"][key], value), key
+
+
 # ------------------------------------------------------------------------------------- validation
 def test_validation_reports_the_mean_label_ratio_and_masd(tmp_path, files):
     from spiking_attitude.data import DataConfig, SequenceFrames

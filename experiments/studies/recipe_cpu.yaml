@@ -5,7 +5,8 @@
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_recipe_cpu.yaml --out data/recipe_cpu
 #   python experiments/subset_splits.py data/recipe_cpu/splits.yaml --train-minutes 30 --out data/recipe_cpu/splits_30min.yaml
 #   python experiments/run_study.py experiments/studies/recipe_cpu.yaml --out studies/recipe_cpu [--only RUN ...]
-# Rows: `paper` is the current recipe (the paper's, float32). `throughput` adds bfloat16 autocast and
+# Rows: `paper` is the current recipe (the paper's, float32). `throughput` adds bfloat16 autocast where
+# the CPU has AMX or AVX512-BF16 (`amp: auto`; float32 elsewhere, where bf16 is 11x slower) and
 # channels-last, which change how many frames a CPU-minute trains, not the update itself (checked by
 # its curve against `paper`); every later row is `throughput` plus ONE change. `combined_lr1e-3` is
 # the first candidate (standardised outputs and the schedule at a peak of 1e-3): its ConvGRU saturated
@@ -21,30 +22,30 @@ budget:
 runs:
   paper: {}
   throughput:
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
   standardised:
     model: {options: {output_scaling: standardised}}
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
   schedule:
     optim: {lr: 3.0e-4, schedule: cosine, warmup_steps: 300, final_lr_fraction: 0.05, grad_clip_norm: 1.0}
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
   batch16:
     optim: {batch_size: 16}
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
   long_windows:
     data: {window_frames: 20, slice_frames: 200}
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
   no_polarity_flip:
     data: {flip_polarity: 0.0}
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
   less_hover:
     data:
       splits: ../../data/recipe_cpu_aggressive/splits.yaml
       val: [../../data/recipe_cpu/val/arena_1201.h5, ../../data/recipe_cpu/val/arena_1202.h5,
             ../../data/recipe_cpu/val/arena_1203.h5, ../../data/recipe_cpu/val/arena_1204.h5]
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
   combined_lr1e-3:
     model: {options: {output_scaling: standardised}}
     optim: {lr: 1.0e-3, schedule: cosine, warmup_steps: 300, final_lr_fraction: 0.05, grad_clip_norm: 1.0}
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
 threads: 1

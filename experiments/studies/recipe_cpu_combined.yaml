@@ -14,5 +14,5 @@ runs:
   combined:
     model: {options: {output_scaling: standardised}}
     optim: {lr: 3.0e-4, schedule: cosine, warmup_steps: 300, final_lr_fraction: 0.05, grad_clip_norm: 1.0}
-    run: {amp: true, channels_last: true}
+    run: {amp: auto, channels_last: true}
 threads: 1

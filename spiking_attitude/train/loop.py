@@ -17,7 +17,8 @@ Design choices:
   step; training stops with a message naming the step, and no checkpoint is overwritten.
 - Validation runs whole held-out sequences from a reset state without resets inside (as evaluation
   does), optionally capped to the first ``validation.max_frames`` frames; best.pt keeps the lowest
-  validation loss.
+  validation loss. A run from ``model.init`` validates at step 0 too: a fine-tune that only makes the
+  starting weights worse on validation then keeps them as best.pt (the demo's fine-tune did so).
 """
 
 from __future__ import annotations
@@ -541,6 +542,8 @@ class Trainer:
         self._open_logs()
         if not self.resumed:
             self.checkpoint(self.last_path)  # a "last good" checkpoint exists from the start
+            if self.config.model.init is not None:
+                self.run_validation()  # the starting weights' figure: best.pt is never worse than it
         bar = _progress_bar(self.config, self.info, self.total, p.step)
         lines = self.info.is_main and run_cfg.progress and bar.disable  # no terminal: plain lines
         session_steps, session_seconds = 0, 0.0

@@ -8,9 +8,10 @@ then the rigid body over the tick. The state after tick ``k`` is logged at ``k +
 the controller having had to act at that time.
 
 Design choices:
-- It is built from the simulator's own compiled parts (``imu_sample``, ``estimator_kernel``,
-  ``control_kernel``, ``rk4_step``): one implementation of sensors, estimator, control law and
-  dynamics. The orchestration differs from ``sim.flight._run_segment`` in three ways only: no pilot
+- It is built from the simulator's own compiled parts (``sense_and_estimate``: the IMU, external
+  sensor and estimator tick that ``sim.flight`` flies with; ``control_kernel``; ``rk4_step``): one
+  implementation of sensors, estimator, control law and dynamics. The orchestration differs from
+  ``sim.flight._run_segment`` in three ways only: no pilot
   segments (one position setpoint), a network estimate can replace roll, pitch, p and q, and
   on the network the controller runs when an estimate *arrives* (``control_now`` at ``k0``, ``dt``
   the time since its last run) with the motor command held in between, as PX4's rate controller runs
@@ -27,10 +28,9 @@ import numpy as np
 from numba import njit
 
 from spiking_attitude.sim.control import control_kernel
-from spiking_attitude.sim.estimator import estimator_kernel
-from spiking_attitude.sim.quadrotor import rk4_step, specific_force_body
+from spiking_attitude.sim.onboard import hover_motor_speed, sense_and_estimate
+from spiking_attitude.sim.quadrotor import rk4_step
 from spiking_attitude.sim.rotations_jit import euler_from_quat
-from spiking_attitude.sim.sensors import imu_sample
 
 DIVERGED_NONE = 0
 DIVERGED_TILT = 1
@@ -91,39 +91,35 @@ def fly_ticks(
 ):  # pragma: no cover - compiled
     """Ticks ``k0 .. k1 - 1``; returns ``(next tick, divergence code)``. Carried arrays change in place."""
     zero3 = np.zeros(3)
-    hover_speed = math.sqrt(qp.mass * qp.gravity / (4.0 * qp.k_thrust))
+    hover_speed = hover_motor_speed(qp)
     h = dt / substeps
     est = np.empty(12)
     for k in range(k0, k1):
-        sf = specific_force_body(qp, x, wind[k], zero3)
-        gyro, acc = imu_sample(
-            x[10:13],
-            sf,
-            x[13:17],
+        _, _, fc_att, fc_rate = sense_and_estimate(
+            k,
+            x,
+            es,
             phases,
+            ext,
+            qp,
+            ek,
+            dt,
+            ext_every,
             hover_speed,
+            wind[k],
+            gyro_white,
+            accel_white,
+            gyro_bias,
+            accel_bias,
             vib_dirs,
             vib_acc,
             vib_gyro,
-            gyro_white[k],
-            accel_white[k],
-            gyro_bias[k],
-            accel_bias[k],
             gyro_range,
             accel_range,
+            ext_vel_noise,
+            ext_pos_noise,
+            ext_hdg_noise,
         )
-        ext_v = np.full(3, np.nan)
-        hdg = np.nan
-        if k % ext_every == 0:
-            ext[0:3] = x[3:6] + ext_vel_noise[k]
-            ext[3:6] = x[0:3] + ext_pos_noise[k]
-            ext[6] = euler_from_quat(x[6:10])[2] + ext_hdg_noise[k]
-            ext[7] = 1.0
-            ext_v = ext[0:3].copy()
-        if ext[7] > 0.5:
-            hdg = ext[6]
-        es_new, fc_att, fc_rate = estimator_kernel(es, gyro, acc, dt, ext_v, ext_every * dt, hdg, ek)
-        es[:] = es_new
         log_fc_att[k] = fc_att
         log_fc_rate[k] = fc_rate
         est[0:3] = fc_att

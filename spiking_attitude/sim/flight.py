@@ -35,7 +35,8 @@ from numba import njit
 from spiking_attitude.errors import InputError
 from spiking_attitude.geometry import euler_from_quat, quat_to_rotmat, slerp
 from spiking_attitude.sim.control import ControllerGains, GainsKernel, control_kernel
-from spiking_attitude.sim.estimator import EstimatorKernel, EstimatorParams, estimator_kernel, initial_state
+from spiking_attitude.sim.estimator import EstimatorKernel, EstimatorParams, initial_state
+from spiking_attitude.sim.onboard import hover_motor_speed, sense_and_estimate
 from spiking_attitude.sim.pilot import REACTION_S, FlightEnvelope, Pilot, PilotView
 from spiking_attitude.sim.quadrotor import (
     QuadKernelParams,
@@ -43,7 +44,6 @@ from spiking_attitude.sim.quadrotor import (
     derivative,
     hover_state,
     rk4_step,
-    specific_force_body,
 )
 from spiking_attitude.sim.rotations_jit import euler_from_quat as euler_jit
 from spiking_attitude.sim.sensors import (
@@ -51,7 +51,6 @@ from spiking_attitude.sim.sensors import (
     ImuParams,
     draw_external_noise,
     draw_imu_noise,
-    imu_sample,
 )
 from spiking_attitude.sim.wind import WindConfig, wind_series
 
@@ -281,45 +280,39 @@ def _run_segment(
     n_total = log_pos.shape[0]
     m = sp.shape[0]
     zero3 = np.zeros(3)
-    hover_speed = math.sqrt(qp.mass * qp.gravity / (4.0 * qp.k_thrust))
+    hover_speed = hover_motor_speed(qp)
     h = dt / substeps
     est = np.empty(12)
     for j in range(m):
         k = k0 + j
         if k >= n_total:
             return k
-        # 1. sensors from the true state at t_k
-        sf = specific_force_body(qp, x, wind[k], zero3)
-        gyro, acc = imu_sample(
-            x[10:13],
-            sf,
-            x[13:17],
+        # 1. sensors from the true state at t_k, 2. the flight controller's estimator
+        gyro, acc, fc_att, fc_rate = sense_and_estimate(
+            k,
+            x,
+            es,
             phases,
+            ext,
+            qp,
+            ek,
+            dt,
+            ext_every,
             hover_speed,
+            wind[k],
+            gyro_white,
+            accel_white,
+            gyro_bias,
+            accel_bias,
             vib_dirs,
             vib_acc,
             vib_gyro,
-            gyro_white[k],
-            accel_white[k],
-            gyro_bias[k],
-            accel_bias[k],
             gyro_range,
             accel_range,
+            ext_vel_noise,
+            ext_pos_noise,
+            ext_hdg_noise,
         )
-        ext_v = np.full(3, np.nan)
-        hdg = np.nan
-        if k % ext_every == 0:
-            ext[0:3] = x[3:6] + ext_vel_noise[k]
-            ext[3:6] = x[0:3] + ext_pos_noise[k]
-            true_att = euler_jit(x[6:10])
-            ext[6] = true_att[2] + ext_hdg_noise[k]
-            ext[7] = 1.0
-            ext_v = ext[0:3].copy()
-        if ext[7] > 0.5:
-            hdg = ext[6]  # the latest heading is fused every tick (PX4 holds the last vision yaw)
-        # 2. estimator
-        es_new, fc_att, fc_rate = estimator_kernel(es, gyro, acc, dt, ext_v, ext_every * dt, hdg, ek)
-        es[:] = es_new
         # 3. log
         log_pos[k] = x[0:3]
         log_vel[k] = x[3:6]

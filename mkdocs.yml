@@ -71,3 +71,4 @@ nav:
   - Log:
       - "2026-12-17: estimators and training": log/2026-12-17-estimators-training.md
       - "2026-12-22: the CPU recipe and the reshipped estimators": log/2026-12-22-recipe.md
+      - "2026-12-22: closed loop with the 2026-12-17 vision": log/2026-12-22-closed-loop.md

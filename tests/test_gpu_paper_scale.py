@@ -427,7 +427,8 @@ def test_paper_scale_runs_end_to_end_on_the_cpu_within_its_budget(tmp_path):
         assert cpu["plan"]["max_steps"] >= 1 and cpu["timing"]["step_s"] > 0
         assert (out / cpu["run_dir"] / "best.pt").is_file()
     # evaluation: the new estimator on the first held-out split at least, beside the shipped one
-    assert "vision_half_cpu" in models and "shipped_vision" in models
+    if not starved or stages["evaluate"]["status"] == "ok":  # starved: the stage may get no time at all
+        assert "vision_half_cpu" in models and "shipped_vision" in models
     if not starved:
         assert "test_arena" in models["vision_half_cpu"]["splits"]
         assert (out / "eval" / "vision_half_cpu" / "test_arena" / "metrics.json").is_file()

@@ -27,11 +27,18 @@ Output folder::
     DIR/manifest.json    format, name, config, resolution, provenance, and per split the entries
                          {file, scene, seed, duration_s, n_events, wall_s, envelope}
     DIR/<split>/<scene>_<seed>.h5
+    DIR/shards/manifest-K-of-N.json   instead of the two files above, for the K-th of N shards
+                         (``--shard K/N``; :mod:`spiking_attitude.sim.shards`), until the merge
 
 Design choices:
 - Config is data, validated up front: every problem is an InputError naming the file and the field.
 - Work is a list of independent jobs run by a process pool (``spawn`` start method, so no worker
   inherits a parent's numba threads); each worker limits its numba threads to its share of the cores.
+  Jobs start longest first, so the run ends with short sequences rather than one long sequence on
+  one core while the others idle. A sequence is not cut into time chunks: the camera's state at a
+  cut (every pixel's reference level and refractory time, the noise generator's position, the
+  adaptive step that led there) exists only after simulating everything before it, and a chunk that
+  started afresh would give different events, so the output would no longer be bit-identical.
 - Finished files are kept: a sequence whose file exists with the same scene, seed, duration,
   resolution, simulator version, flight envelope, flight config and blur is not simulated again
   (rerunning a killed generation resumes it); a file that differs in any of them, for instance a test
@@ -58,6 +65,7 @@ from spiking_attitude.sim.camera import RESOLUTIONS
 from spiking_attitude.sim.dvs import DvsParams
 from spiking_attitude.sim.event_camera import SteppingParams
 from spiking_attitude.sim.scenes import available
+from spiking_attitude.sim.shards import Shard, config_digest, longest_first, read_shard_manifests, shard_jobs
 
 MANIFEST_FORMAT = 1
 _TOP_KEYS = {
@@ -166,6 +174,7 @@ def parse_config(data: Any, source: str = "dataset config") -> DatasetConfig:
     envelope_fields = {f.name for f in dataclasses.fields(FlightEnvelope)}
     jobs: list[SequenceJob] = []
     seen: dict[tuple, str] = {}
+    files: dict[str, str] = {}
     for split, entries in splits.items():
         where_split = f"splits.{split}"
         if not isinstance(split, str) or not split.isidentifier():
@@ -212,7 +221,16 @@ def parse_config(data: Any, source: str = "dataset config") -> DatasetConfig:
                         f"{scene} seed {seed} also in {seen[key]}",
                     )
                 seen[key] = where_split
-                jobs.append(SequenceJob(split, scene, seed, float(duration), envelope))
+                job = SequenceJob(split, scene, seed, float(duration), envelope)
+                if job.relative_path in files:
+                    raise InputError(
+                        src,
+                        f"{where}.seeds[{j}]",
+                        "each file <split>/<scene>_<seed>.h5 only once (one envelope per scene and seed)",
+                        f"{job.relative_path} also from {files[job.relative_path]}",
+                    )
+                files[job.relative_path] = where
+                jobs.append(job)
     for job in jobs:  # the envelopes must be valid for their scene
         _envelope_for(job, scene_seed, src)
     return DatasetConfig(
@@ -343,17 +361,29 @@ def generate_dataset(
     workers: int = 1,
     force: bool = False,
     progress: bool = True,
+    shard: Shard | None = None,
 ) -> Path:
-    """Simulate every sequence of ``config`` into ``out_dir``; returns the manifest's path."""
-    from spiking_attitude.provenance import provenance
+    """Simulate every sequence of ``config`` into ``out_dir``; returns the manifest's path.
+
+    With ``shard`` (the K-th of N parts, :mod:`spiking_attitude.sim.shards`) only that shard's
+    sequences are simulated and the manifest is the shard's, ``out_dir/shards/manifest-K-of-N.json``;
+    :func:`merge_shards` writes ``manifest.json`` and ``splits.yaml`` once every shard is done.
+    Sequences start longest first, so that no long sequence runs alone at the end while the other
+    workers idle.
+    """
     from spiking_attitude.sim.flight import FlightConfig
 
+    durations = [job.duration_s for job in config.jobs]
+    selected = list(range(len(config.jobs))) if shard is None else shard_jobs(durations, shard)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     flight = FlightConfig.from_dict(config.flight, config.source)
     results: dict[int, dict[str, Any]] = {}
     todo: list[int] = []
-    for index, job in enumerate(config.jobs):
+    for index in longest_first(durations):
+        if index not in selected:
+            continue
+        job = config.jobs[index]
         done = None if force else _existing(out / job.relative_path, job, config, flight)
         if done is not None:
             results[index] = {**done, "reused": True}
@@ -419,7 +449,30 @@ def generate_dataset(
         bar.n = bar.total  # the float increments' rounding, not a lost second
         bar.refresh()
         bar.close()
-    manifest = {
+    wall_s = round(time.perf_counter() - t0, 2)
+    manifest = _manifest(config, selected, results, wall_s, workers)
+    if shard is not None:
+        manifest["shard"] = {"index": shard.index, "count": shard.count}
+        manifest["config_digest"] = config_digest(config.name, config.raw)
+        path = shard.manifest_path(out)
+        path.parent.mkdir(exist_ok=True)
+        _write_atomic(path, json.dumps(manifest, indent=2, default=str))
+        return path
+    return _write_outputs(out, manifest)
+
+
+def _manifest(
+    config: DatasetConfig,
+    selected: list[int],
+    results: dict[int, dict[str, Any]],
+    wall_s: float,
+    workers: int,
+) -> dict[str, Any]:
+    """The manifest of the jobs ``selected`` (indices into ``config.jobs``), in config order."""
+    from spiking_attitude.provenance import provenance
+
+    chosen = set(selected)
+    return {
         "format": MANIFEST_FORMAT,
         "name": config.name,
         "config_file": config.source,
@@ -427,8 +480,8 @@ def generate_dataset(
         "resolution": config.resolution,
         "scene_seed": config.scene_seed,
         "camera_seed": config.camera_seed,
-        "total_duration_s": config.total_seconds,
-        "wall_s": round(time.perf_counter() - t0, 2),
+        "total_duration_s": float(sum(config.jobs[i].duration_s for i in selected)),
+        "wall_s": wall_s,
         "workers": workers,
         "splits_file": "splits.yaml",
         "splits": {
@@ -442,17 +495,61 @@ def generate_dataset(
                     **results[index],
                 }
                 for index, job in enumerate(config.jobs)
-                if job.split == split
+                if job.split == split and index in chosen
             ]
             for split in config.splits
         },
         "provenance": provenance(),
     }
+
+
+def _write_outputs(out: Path, manifest: dict[str, Any]) -> Path:
+    """``splits.yaml`` (split -> files, the data pipeline's format), then ``manifest.json``."""
     splits = {split: [e["file"] for e in entries] for split, entries in manifest["splits"].items()}
     _write_atomic(out / "splits.yaml", yaml.safe_dump(splits, sort_keys=False))
     manifest_path = out / "manifest.json"
     _write_atomic(manifest_path, json.dumps(manifest, indent=2, default=str))
     return manifest_path
+
+
+def merge_shards(config: DatasetConfig, out_dir: str | os.PathLike[str]) -> Path:
+    """Join the shard manifests under ``out_dir/shards`` into the ``manifest.json`` and
+    ``splits.yaml`` of the whole dataset; returns the manifest's path.
+
+    Every check (same config, one N, all shards, disjoint, files present) passes before anything
+    is written. The merged manifest lists the sequences in config order with the figures their
+    shard recorded, ``wall_s`` and ``workers`` summed over the shards, and each shard's own
+    figures and provenance under ``shards``.
+    """
+    out = Path(out_dir)
+    files = [job.relative_path for job in config.jobs]
+    shards = read_shard_manifests(out, config_digest(config.name, config.raw), config.source, files)
+    by_file = {
+        entry["file"]: entry for data in shards for entries in data["splits"].values() for entry in entries
+    }
+    results = {
+        index: {k: v for k, v in by_file[file].items() if k not in _JOB_FIELDS}
+        for index, file in enumerate(files)
+    }
+    wall_s = round(sum(float(data.get("wall_s") or 0.0) for data in shards), 2)
+    workers = sum(int(data.get("workers") or 0) for data in shards)
+    manifest = _manifest(config, list(range(len(files))), results, wall_s, workers)
+    manifest["shards"] = [
+        {
+            "index": data["shard"]["index"],
+            "count": data["shard"]["count"],
+            "manifest": data["_path"].relative_to(out).as_posix(),
+            "wall_s": data.get("wall_s"),
+            "workers": data.get("workers"),
+            "provenance": data.get("provenance"),
+        }
+        for data in shards
+    ]
+    return _write_outputs(out, manifest)
+
+
+#: The manifest entry fields that come from the job itself (the rest are the simulation's figures).
+_JOB_FIELDS = {"file", "scene", "seed", "duration_s", "envelope"}
 
 
 def _write_atomic(path: Path, text: str) -> None:

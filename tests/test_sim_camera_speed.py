@@ -61,3 +61,20 @@ def test_labels_and_state_are_bit_for_bit_the_same(tmp_path):
             np.testing.assert_array_equal(a["state"][name][()], b["state"][name][()], err_msg=name)
         for name in ("x", "y", "t", "p"):
             np.testing.assert_array_equal(a["events"][name][()], b["events"][name][()], err_msg=name)
+
+
+def test_substeps_over_threads_equal_one_thread():
+    """The parallel sub-step kernel (picked when numba has several threads) gives the same events as
+    the one-thread kernel a run uses by default; here it runs on however many threads numba has."""
+    scene = build_scene("arena")
+    flight = simulate_flight(START_S + 0.11, 5, scene.envelope)
+    offset = START_S * 1e6
+    runs = []
+    for parallel in (False, True):
+        sim = EventCameraSimulator(scene, CameraModel.at_resolution("quarter"), seed=5, camera_seed=1)
+        sim.renderer.parallel_substeps = parallel
+        runs.append(concatenate(list(sim.run(lambda t: flight.pose_at(np.asarray(t) + offset), 100_000))))
+        assert sim.stats.substep_samples > 0
+    assert len(runs[0]) == len(runs[1]) > 1_000
+    for field in "xytp":
+        np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field), err_msg=field)

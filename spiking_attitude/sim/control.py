@@ -57,6 +57,7 @@ from spiking_attitude.sim.control_types import (
 from spiking_attitude.sim.mixer import mix_kernel
 from spiking_attitude.sim.quadrotor import QuadKernelParams, QuadrotorParams
 from spiking_attitude.sim.rotations_jit import (
+    cross3,
     euler_from_quat,
     quat_conj,
     quat_from_euler,
@@ -108,7 +109,7 @@ def _lowpass_alpha(cutoff_hz: float, dt: float) -> float:
 def _bodyz_to_attitude(body_z: np.ndarray, yaw: float) -> np.ndarray:
     """Attitude with the given body z axis (world frame) and heading (PX4 ``bodyzToAttitude``)."""
     y_c = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
-    body_x = np.cross(y_c, body_z)
+    body_x = cross3(y_c, body_z)
     if body_z[2] < 0.0:
         body_x = -body_x
     n = math.sqrt(body_x[0] ** 2 + body_x[1] ** 2 + body_x[2] ** 2)
@@ -116,7 +117,7 @@ def _bodyz_to_attitude(body_z: np.ndarray, yaw: float) -> np.ndarray:
         body_x = np.array([1.0, 0.0, 0.0])
     else:
         body_x = body_x / n
-    body_y = np.cross(body_z, body_x)
+    body_y = cross3(body_z, body_x)
     r = np.empty((3, 3))
     r[:, 0] = body_x
     r[:, 1] = body_y
@@ -127,14 +128,14 @@ def _bodyz_to_attitude(body_z: np.ndarray, yaw: float) -> np.ndarray:
 @njit(cache=True)
 def _quat_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Shortest rotation taking unit vector ``a`` to ``b`` (world frame)."""
-    cr = np.cross(a, b)
+    cr = cross3(a, b)
     d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     q = np.empty(4)
     if d < -0.99999:
         # opposite: any perpendicular axis
-        axis = np.cross(a, np.array([1.0, 0.0, 0.0]))
+        axis = cross3(a, np.array([1.0, 0.0, 0.0]))
         if np.sum(axis * axis) < 1e-8:
-            axis = np.cross(a, np.array([0.0, 1.0, 0.0]))
+            axis = cross3(a, np.array([0.0, 1.0, 0.0]))
         axis = axis / math.sqrt(np.sum(axis * axis))
         q[0] = 0.0
         q[1:4] = axis

@@ -28,7 +28,13 @@ import numpy as np
 from numba import njit
 
 from spiking_attitude.sim.filters import lowpass2_apply, lowpass2_coefficients, lowpass2_reset
-from spiking_attitude.sim.rotations_jit import euler_from_quat, quat_exp_body, quat_from_euler, wrap_pi
+from spiking_attitude.sim.rotations_jit import (
+    cross3,
+    euler_from_quat,
+    quat_exp_body,
+    quat_from_euler,
+    wrap_pi,
+)
 
 ESTIMATOR_STATE_SIZE = 27
 
@@ -141,7 +147,7 @@ def estimator_kernel(
         use_acc = (0.9 * 9.80665) ** 2 < n2 < (1.1 * 9.80665) ** 2
     nm = math.sqrt(meas[0] ** 2 + meas[1] ** 2 + meas[2] ** 2)
     if use_acc and nm > 1e-6:
-        corr += np.cross(kb, meas / nm) * k.w_accel
+        corr += cross3(kb, meas / nm) * k.w_accel
     if not np.isnan(ext_heading):
         yaw = math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
         corr += kb * (wrap_pi(ext_heading - yaw) * k.w_ext_heading)

@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit
 
 from spiking_attitude.errors import InputError
-from spiking_attitude.sim.rotations_jit import quat_normalized, quat_to_rot
+from spiking_attitude.sim.rotations_jit import cross3, quat_normalized, quat_to_rot
 
 GRAVITY = 9.80665
 STATE_SIZE = 17
@@ -214,7 +214,7 @@ def derivative(p: QuadKernelParams, x: np.ndarray, speed_cmd: np.ndarray, wind, 
     acc[2] += p.gravity
     j = p.inertia
     h = j * omega
-    omega_dot = (torque - np.cross(omega, h)) / j
+    omega_dot = (torque - cross3(omega, h)) / j
     dx[0:3] = x[3:6]
     dx[3:6] = acc
     dx[6] = -0.5 * (q[1] * omega[0] + q[2] * omega[1] + q[3] * omega[2])

@@ -15,7 +15,16 @@ Design choices:
   changed, i.e. occlusion edges, when it bounds the change of brightness), and the nearest depth per
   tile (for the flow bound).
 - Both the whole-image kernel and the sub-step kernel (selected pixels at selected poses) run the same
-  batch function (:func:`_render_batch`), so a pixel rendered either way has the same value.
+  batch function (:func:`_render_batch`), so a pixel rendered either way has the same value. The
+  whole-image kernel inlines it, the sub-step kernels call one compiled copy (``_render_pixels``):
+  a fresh clone's first run compiles it twice instead of three times.
+- The sub-step refinement comes twice, one thread (``substep_kernel``) and over numba's threads
+  (``substep_kernel_parallel``), around the same per-group function, and :class:`Renderer` picks the
+  parallel one only when numba has more than one thread. One thread is the rule (``simulate
+  --threads 1``, one process per core in ``simulate-dataset``), and a ``parallel=True`` kernel costs
+  far more to compile, so a first run does not pay for a parallel kernel it does not use. The
+  whole-image kernel stays ``parallel=True`` even on one thread: its serial form rendered 1.45 times
+  slower (6.2 against 4.2 ms per half-resolution render, measured; the cause was not found).
 - ``fastmath`` without ``nnan``/``ninf``: reassociation and contraction, but infinities and NaNs stay
   well defined (the code uses large finite sentinels anyway).
 """
@@ -25,6 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -360,6 +370,12 @@ def _render_batch(
         out_face[j] = f
 
 
+#: :func:`_render_batch` compiled once as a function of its own, for the sub-step kernels. The
+#: whole-image kernel inlines it instead: there, inside the parallel tile loop, it renders 1.25 times
+#: faster than when called (measured), while the sub-step kernels gain nothing from inlining it.
+_render_pixels = njit(fastmath=FASTMATH, cache=True)(_render_batch.py_func)
+
+
 @njit(parallel=True, fastmath=FASTMATH, cache=True)
 def render_kernel(
     rays, width, height, tile_px, tile_axis, tile_radius, r_wc, cam, footprint_angle, log_gain, tex, geo,
@@ -439,7 +455,82 @@ def _next_pow2(x):
     return 1 << int(math.ceil(math.log2(max(x, 1.0))))  # noqa: RUF046 (numba: explicit int)
 
 
-@njit(parallel=True, fastmath=FASTMATH, cache=True)
+@njit(fastmath=FASTMATH, cache=True)
+def _substep_group(
+    g,
+    rays, pixels, order, group_start, row_tile, k, r_wc, cam, footprint_angle, log_gain, tex, geo, scalars,
+    cand, n_cand, batch_size, samples, faces, c_min, max_change, worst,
+):  # fmt: skip
+    """Refine the rows of tile group ``g`` to the end (the body of :func:`substep_kernel`)."""
+    kmax = r_wc.shape[0] - 1
+    a0, a1 = group_start[g], group_start[g + 1]
+    tile = row_tile[a0]
+    scratch = (
+        np.empty((8, batch_size)),
+        np.empty(batch_size, np.int64),
+        np.empty(batch_size, np.float32),
+    )
+    batch_pix = np.empty(batch_size, np.int64)
+    batch_row = np.empty(batch_size, np.int64)
+    val = np.empty(batch_size, np.float32)
+    face = np.empty(batch_size, np.int64)
+    depth = np.empty(batch_size)
+    step_old = np.empty(a1 - a0, np.int64)
+    step_new = np.empty(a1 - a0, np.int64)
+    active = np.ones(a1 - a0, np.bool_)
+    for a in range(a0, a1):
+        step_old[a - a0] = kmax
+        step_new[a - a0] = kmax // k[order[a]]
+    while True:
+        s_min = kmax
+        for q in range(a1 - a0):
+            if active[q]:
+                s_min = min(s_min, step_new[q])
+        if s_min >= kmax:
+            break
+        for m in range(s_min, kmax, s_min):
+            n = 0
+            for q in range(a1 - a0):
+                if active[q] and m % step_new[q] == 0 and m % step_old[q] != 0:
+                    batch_pix[n] = pixels[order[a0 + q]]
+                    batch_row[n] = order[a0 + q]
+                    n += 1
+            if n:
+                _render_pixels(
+                    batch_pix, np.int64(n), rays, r_wc[m], cam[m], cand[tile], n_cand[tile], footprint_angle,
+                    tex, geo, scalars, scratch, val, face, depth,
+                )  # fmt: skip
+                for b in range(n):
+                    samples[batch_row[b], m] = val[b] + log_gain[m]
+                    faces[batch_row[b], m] = face[b]
+        any_active = False
+        for q in range(a1 - a0):
+            if not active[q]:
+                continue
+            r = order[a0 + q]
+            step = step_new[q]
+            c = c_min[pixels[r]]
+            w = 0.0
+            for j in range(0, kmax, step):
+                if faces[r, j] == faces[r, j + step]:
+                    d = abs(np.float64(samples[r, j + step]) - np.float64(samples[r, j])) / c
+                    if d > w:
+                        w = d
+            worst[r] = w
+            step_old[q] = step
+            kr = kmax // step
+            if w > max_change and kr < kmax:
+                kr = min(kmax, kr * _next_pow2(w / max_change))
+                k[r] = kr
+                step_new[q] = kmax // kr
+                any_active = True
+            else:
+                active[q] = False
+        if not any_active:
+            break
+
+
+@njit(fastmath=FASTMATH, cache=True)
 def substep_kernel(
     rays, pixels, order, group_start, row_tile, k, r_wc, cam, footprint_angle, log_gain, tex, geo, scalars,
     cand, n_cand, batch_size, samples, faces, c_min, max_change, worst,
@@ -456,73 +547,24 @@ def substep_kernel(
     end inside one parallel task; the earlier loop (one whole-image pass per refinement round, driven
     from Python) rendered the same samples and cost as much again in per-round array work.
     """
-    kmax = r_wc.shape[0] - 1
+    for g in range(group_start.shape[0] - 1):
+        _substep_group(
+            g, rays, pixels, order, group_start, row_tile, k, r_wc, cam, footprint_angle, log_gain, tex, geo,
+            scalars, cand, n_cand, batch_size, samples, faces, c_min, max_change, worst,
+        )  # fmt: skip
+
+
+@njit(parallel=True, fastmath=FASTMATH, cache=True)
+def substep_kernel_parallel(
+    rays, pixels, order, group_start, row_tile, k, r_wc, cam, footprint_angle, log_gain, tex, geo, scalars,
+    cand, n_cand, batch_size, samples, faces, c_min, max_change, worst,
+):  # fmt: skip
+    """:func:`substep_kernel` with the tile groups spread over numba's threads (the same values)."""
     for g in prange(group_start.shape[0] - 1):
-        a0, a1 = group_start[g], group_start[g + 1]
-        tile = row_tile[a0]
-        scratch = (
-            np.empty((8, batch_size)),
-            np.empty(batch_size, np.int64),
-            np.empty(batch_size, np.float32),
-        )
-        batch_pix = np.empty(batch_size, np.int64)
-        batch_row = np.empty(batch_size, np.int64)
-        val = np.empty(batch_size, np.float32)
-        face = np.empty(batch_size, np.int64)
-        depth = np.empty(batch_size)
-        step_old = np.empty(a1 - a0, np.int64)
-        step_new = np.empty(a1 - a0, np.int64)
-        active = np.ones(a1 - a0, np.bool_)
-        for a in range(a0, a1):
-            step_old[a - a0] = kmax
-            step_new[a - a0] = kmax // k[order[a]]
-        while True:
-            s_min = kmax
-            for q in range(a1 - a0):
-                if active[q]:
-                    s_min = min(s_min, step_new[q])
-            if s_min >= kmax:
-                break
-            for m in range(s_min, kmax, s_min):
-                n = 0
-                for q in range(a1 - a0):
-                    if active[q] and m % step_new[q] == 0 and m % step_old[q] != 0:
-                        batch_pix[n] = pixels[order[a0 + q]]
-                        batch_row[n] = order[a0 + q]
-                        n += 1
-                if n:
-                    _render_batch(
-                        batch_pix, n, rays, r_wc[m], cam[m], cand[tile], n_cand[tile], footprint_angle, tex,
-                        geo, scalars, scratch, val, face, depth,
-                    )  # fmt: skip
-                    for b in range(n):
-                        samples[batch_row[b], m] = val[b] + log_gain[m]
-                        faces[batch_row[b], m] = face[b]
-            any_active = False
-            for q in range(a1 - a0):
-                if not active[q]:
-                    continue
-                r = order[a0 + q]
-                step = step_new[q]
-                c = c_min[pixels[r]]
-                w = 0.0
-                for j in range(0, kmax, step):
-                    if faces[r, j] == faces[r, j + step]:
-                        d = abs(np.float64(samples[r, j + step]) - np.float64(samples[r, j])) / c
-                        if d > w:
-                            w = d
-                worst[r] = w
-                step_old[q] = step
-                kr = kmax // step
-                if w > max_change and kr < kmax:
-                    kr = min(kmax, kr * _next_pow2(w / max_change))
-                    k[r] = kr
-                    step_new[q] = kmax // kr
-                    any_active = True
-                else:
-                    active[q] = False
-            if not any_active:
-                break
+        _substep_group(
+            g, rays, pixels, order, group_start, row_tile, k, r_wc, cam, footprint_angle, log_gain, tex, geo,
+            scalars, cand, n_cand, batch_size, samples, faces, c_min, max_change, worst,
+        )  # fmt: skip
 
 
 class Renderer:
@@ -567,6 +609,8 @@ class Renderer:
             a.background_log,
         )
         self._scalars = (bool(a.has_room), float(a.ground_z), int(a.ground_face))
+        #: Sub-steps over numba's threads: None = when numba has more than one thread.
+        self.parallel_substeps: bool | None = None
 
     @property
     def n_tiles(self) -> int:
@@ -672,7 +716,11 @@ class Renderer:
         order, group_start, sorted_tiles = self.grid_layout(pixels)
         r_wc = np.ascontiguousarray(np.asarray(r_wb, dtype=np.float64) @ self._mount_t)
         worst = np.zeros(pixels.shape[0])
-        substep_kernel(
+        parallel = self.parallel_substeps
+        if parallel is None:
+            parallel = numba.get_num_threads() > 1
+        kernel = substep_kernel_parallel if parallel else substep_kernel
+        kernel(
             self.rays,
             pixels,
             order,

@@ -17,6 +17,18 @@ from numba import njit
 
 
 @njit(cache=True)
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors, the same arithmetic as numba's ``np.cross`` (bit for bit),
+    which is generic over broadcast shapes and cost about 4 s of a first run's compilation for its
+    three specialisations here."""
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
+
+
+@njit(cache=True)
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a * b``."""
     out = np.empty(4)

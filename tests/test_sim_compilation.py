@@ -48,7 +48,9 @@ def test_a_one_thread_camera_run_compiles_one_specialisation_of_each_render_kern
     for kernel in (render.render_kernel, render.substep_kernel):
         assert len(kernel.signatures) == 1, kernel.py_func.__name__
     # Functions called only from compiled kernels show no signature when the kernels came from the
-    # cache (their code is linked into the cached kernel), and one when compiled here.
+    # cache (their code is linked into the cached kernel), and one when compiled here; where another
+    # test of this process ran the parallel sub-step kernel, that kernel compiled its own (a second).
+    parallel_compiled = len(render.substep_kernel_parallel.signatures) > 0
     for kernel in (render._render_pixels, render._substep_group):
-        assert len(kernel.signatures) <= 1, kernel.py_func.__name__
+        assert len(kernel.signatures) <= (2 if parallel_compiled else 1), kernel.py_func.__name__
     assert len(render.substep_kernel_parallel.signatures) == before

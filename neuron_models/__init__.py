@@ -22,7 +22,16 @@ from .functional import IFConfig, IFState, LIFConfig, LIFParameters, LIFState
 from .layers import IF, LIF, BinaryActivation, ConvIF, sum_pool2d
 from .nir_graph import from_nir, to_nir
 from .recurrent import RecurrentConvLIF
-from .surrogates import ArcTan, Exponential, FastSigmoid, StraightThrough, SuperSpike, Surrogate, Triangle
+from .surrogates import (
+    ArcTan,
+    Exponential,
+    FastSigmoid,
+    PeriodicExponential,
+    StraightThrough,
+    SuperSpike,
+    Surrogate,
+    Triangle,
+)
 
 __all__ = [
     "IF",
@@ -37,6 +46,7 @@ __all__ = [
     "LIFConfig",
     "LIFParameters",
     "LIFState",
+    "PeriodicExponential",
     "RecurrentConvLIF",
     "StraightThrough",
     "SuperSpike",

@@ -355,14 +355,14 @@ class _SpikeCount(torch.autograd.Function):
 
     @staticmethod
     def setup_context(ctx, inputs, output) -> None:
-        x, _, _, _, surrogate = inputs
-        ctx.save_for_backward(x)
+        x, _, thr, _, surrogate = inputs
+        ctx.save_for_backward(x, thr)
         ctx.surrogate = surrogate
 
     @staticmethod
     def backward(ctx, grad_output: Tensor):
-        (x,) = ctx.saved_tensors
-        return grad_output * ctx.surrogate.derivative(x), None, None, None, None
+        x, thr = ctx.saved_tensors
+        return grad_output * ctx.surrogate.derivative_at(x, thr), None, None, None, None
 
 
 def _count(v: Tensor, thr: Tensor, multi: bool) -> Tensor:

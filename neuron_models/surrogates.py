@@ -14,7 +14,14 @@ surrogate          d spike / d x                                  source and def
 ``Triangle``       ``height * max(0, 1 - |x| / width)``           Bellec et al. 2020 (width 1)
 ``StraightThrough`` ``1`` where ``|x| <= width``, else 0          snntorch ``straight_through_estimator``
 ``Exponential``    ``height / width * exp(-|x| / width)``         sinabs ``SingleExponential`` (width 0.5)
+``PeriodicExp...`` ``height * exp(-|p(v)| / width)``, see below   sinabs ``PeriodicExponential`` (0.5)
 =================  ===========================================  =======================================
+
+``PeriodicExponential`` is the one surrogate that needs the threshold as well as ``x = v - thr``
+(``derivative_at(x, threshold)``): below the threshold ``p = v - thr``, above it ``p`` is ``v`` folded
+into ``[-thr/2, thr/2)`` around the nearest multiple of the threshold, so a multi-spike neuron gets a
+gradient peak at every count step (sinabs issues 55, 73: a single exponential vanishes once a neuron
+fires more than once a step). It matches sinabs 3.1.3's ``PeriodicExponential`` (tested).
 
 Relations to the peers (each checked in tests/test_neuron_surrogates.py):
 
@@ -57,6 +64,7 @@ __all__ = [
     "ArcTan",
     "Exponential",
     "FastSigmoid",
+    "PeriodicExponential",
     "StraightThrough",
     "SuperSpike",
     "Surrogate",
@@ -130,6 +138,10 @@ class Surrogate:
 
     def derivative(self, x: Tensor) -> Tensor:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def derivative_at(self, x: Tensor, threshold: Tensor) -> Tensor:
+        """The derivative where the threshold matters too (multi-spike neurons); most ignore it."""
+        return self.derivative(x)
 
     def __call__(self, x: Tensor) -> Tensor:
         """``H(x)`` whose gradient is ``derivative(x)``."""
@@ -221,6 +233,30 @@ class Exponential(Surrogate):
         return x.abs().mul_(-1.0 / self.width).exp_().mul_(self.height / self.width)
 
 
+@dataclass(frozen=True)
+class PeriodicExponential(Surrogate):
+    """sinabs' ``PeriodicExponential`` (Weidel & Sheik 2021) for multi-spike neurons.
+
+    ``derivative_at(x, thr)`` with ``v = x + thr``: ``height * exp(-|p| / width)`` where ``p = v - thr``
+    below the threshold and ``p = thr * (2 * frac(v / thr - 1/2) - 1)`` at or above it, a peak at every
+    multiple of the threshold. ``width`` is absolute, as in sinabs (not scaled by the threshold).
+    ``derivative(x)`` alone assumes a threshold of 1.
+    """
+
+    width: float = 0.5
+    height: float = 1.0
+
+    def derivative(self, x: Tensor) -> Tensor:
+        return self.derivative_at(x, torch.ones((), dtype=x.dtype, device=x.device))
+
+    def derivative_at(self, x: Tensor, threshold: Tensor) -> Tensor:
+        v = x + threshold
+        normalised = v / threshold - 0.5
+        periodic = threshold * (2.0 * (normalised - torch.floor(normalised)) - 1.0)
+        folded = torch.where(v < threshold, x, periodic)
+        return folded.abs_().mul_(-1.0 / self.width).exp_().mul_(self.height)
+
+
 _BY_NAME: dict[str, type[Surrogate]] = {
     "arctan": ArcTan,
     "fast_sigmoid": FastSigmoid,
@@ -228,6 +264,7 @@ _BY_NAME: dict[str, type[Surrogate]] = {
     "triangle": Triangle,
     "straight_through": StraightThrough,
     "exponential": Exponential,
+    "periodic_exponential": PeriodicExponential,
 }
 
 

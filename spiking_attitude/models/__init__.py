@@ -12,7 +12,7 @@ Importing this package registers the paper's variants (``vision``, ``vision_moto
 """
 
 # Importing the variant modules registers their builders.
-from spiking_attitude.models import speck, vision, vision_snn  # noqa: F401
+from spiking_attitude.models import speck, speck_hybrid, vision, vision_snn  # noqa: F401
 from spiking_attitude.models.estimator import RecurrentEstimator
 from spiking_attitude.models.inputs import RESOLUTIONS, frame_size
 from spiking_attitude.models.registry import (

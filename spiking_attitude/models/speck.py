@@ -46,6 +46,13 @@ Design choices:
   gain with sum pooling starts at tens of spikes per neuron and step in c3). Biases start at zero:
   a drift is learned where it helps, and a random initial bias would set the layer's 8-bit scale
   instead of the weights (they share one scale on the chip).
+- **Training options from the issue-16 study** (defaults keep the shipped model): ``surrogate``
+  ``"periodic_exponential"`` (sinabs' pairing for multi-spike neurons) instead of the single
+  exponential; ``min_v = -threshold`` (sinabs' default) instead of -4 thresholds; ``rate_bounds``
+  (floor, ceiling in spikes per neuron and step) with ``rate_weight``: a per-layer firing-rate term
+  (``activity_bounds.py``); ``readout_layer="c4"``: the host reads c4's 32x4x4 spike counts
+  through the trainable (filtered) linear readout and the chip runs five cores, instead of
+  squeezing the estimate through c5's 16 neurons.
 - **Raw counts in.** The chip integrates events as they come, so the model reads raw counts (no
   log1p); a convolution weight is then exactly what one event adds to a membrane.
 """
@@ -62,12 +69,39 @@ from torch import Tensor, nn
 
 import neuron_models as nm
 from spiking_attitude.errors import InputError
+from spiking_attitude.models.activity_bounds import bound_rate
 from spiking_attitude.models.inputs import frame_size
 from spiking_attitude.models.registry import ModelSpec, register
 
 CHIP_INPUT_SIZE = 128
 N_OUTPUTS = 4
 POOLS = (1, 2, 4)
+SURROGATES = ("exponential", "periodic_exponential")
+READOUT_LAYERS = ("c5", "c4")
+
+
+def chip_surrogate(name: str, model: str) -> nm.Surrogate:
+    """The surrogate gradient of the chip's IF neurons, by option name (sinabs' two for IAF)."""
+    if name not in SURROGATES:
+        raise InputError(None, f"{model}: surrogate", f"one of {', '.join(SURROGATES)}", repr(name))
+    return nm.PeriodicExponential() if name == "periodic_exponential" else nm.Exponential()
+
+
+def check_rate_bounds(
+    bounds: Sequence[float] | None, weight: float, model: str
+) -> tuple[float, float] | None:
+    """``(floor, ceiling)`` spikes per neuron and step, or None; ``InputError`` when malformed."""
+    if not isinstance(weight, (int, float)) or weight < 0:
+        raise InputError(None, f"{model}: rate_weight", "a number >= 0", repr(weight))
+    if bounds is None:
+        return None
+    ok = isinstance(bounds, (list, tuple)) and len(bounds) == 2
+    ok = ok and all(isinstance(b, (int, float)) for b in bounds) and 0 <= bounds[0] <= bounds[1]
+    if not ok:
+        raise InputError(
+            None, f"{model}: rate_bounds", "[floor, ceiling] with 0 <= floor <= ceiling", repr(bounds)
+        )
+    return float(bounds[0]), float(bounds[1])
 
 
 class SpeckState(NamedTuple):
@@ -155,8 +189,18 @@ class SpeckEstimator(nn.Module):
         min_v: float | None,
         bias: bool,
         readout_filter: bool,
+        surrogate: str = "exponential",
+        rate_bounds: tuple[float, float] | None = None,
+        rate_weight: float = 0.0,
+        readout_layer: str = "c5",
     ) -> None:
         super().__init__()
+        if readout_layer not in READOUT_LAYERS:
+            raise InputError(
+                None, "speck: readout_layer", f"one of {', '.join(READOUT_LAYERS)}", repr(readout_layer)
+            )
+        self.rate_bounds = check_rate_bounds(rate_bounds, rate_weight, "speck")
+        self.rate_weight = float(rate_weight)
         if len(channels) != 5 or any(not isinstance(c, int) or c < 1 for c in channels):
             raise InputError(None, "speck: channels", "five positive ints (c0..c4)", repr(tuple(channels)))
         self.spec = spec
@@ -173,7 +217,16 @@ class SpeckEstimator(nn.Module):
             ("c4", c3, c4, 3, 2, 1, 1),
             ("c5", c4, readout_neurons, 4, 1, 0, 1),
         )
-        options = dict(bias=bias, threshold=threshold, learn_threshold=True, spike="multi", min_v=min_v)
+        if readout_layer == "c4":
+            table = table[:-1]
+        options = dict(
+            bias=bias,
+            threshold=threshold,
+            learn_threshold=True,
+            spike="multi",
+            min_v=min_v,
+            surrogate=chip_surrogate(surrogate, "speck"),
+        )
         self.chip = nn.Sequential(
             OrderedDict(
                 (name, nm.ConvIF(c_in, c_out, k, stride=s, padding=p, pool=pool, **options))
@@ -187,9 +240,10 @@ class SpeckEstimator(nn.Module):
             if layer.conv.bias is not None:
                 nn.init.zeros_(layer.conv.bias)
             previous_pool = layer.pool
-        self.readout = SpikeCountReadout(readout_neurons, filtered=readout_filter)
-        self.readout_neurons = readout_neurons
         self.neuron_shapes = self._neuron_shapes()
+        c, h, w = self.neuron_shapes[-1]
+        self.readout_neurons = c * h * w
+        self.readout = SpikeCountReadout(self.readout_neurons, filtered=readout_filter)
 
     def _neuron_shapes(self) -> list[tuple[int, int, int]]:
         shapes, hw = [], self.chip_input_shape[1:]
@@ -197,8 +251,6 @@ class SpeckEstimator(nn.Module):
             hw = layer.output_spatial_shape(hw)
             shapes.append((layer.conv.out_channels, *hw))
             hw = (hw[0] // layer.pool, hw[1] // layer.pool)
-        if shapes[-1][1:] != (1, 1):
-            raise ValueError(f"readout layer output {shapes[-1]} is not 1x1")
         return shapes
 
     @property
@@ -225,6 +277,8 @@ class SpeckEstimator(nn.Module):
         membranes = [
             torch.zeros(batch_size, *shape, device=device, dtype=dtype) for shape in self.neuron_shapes
         ]
+        if len(membranes) == 5:  # readout_layer "c4": no c5 on the chip, an empty (B, 0) placeholder
+            membranes.append(torch.zeros(batch_size, 0, device=device, dtype=dtype))
         readout = torch.zeros(batch_size, self.readout_neurons, device=device, dtype=dtype)
         return SpeckState(*membranes, readout)
 
@@ -233,7 +287,12 @@ class SpeckEstimator(nn.Module):
         new = []
         for layer, v in zip(self.chip, membranes):
             x, state = layer(x, nm.IFState(v))
+            if self.rate_bounds is not None:  # per neuron: the pooled counts sum pool^2 neurons
+                area = layer.pool**2
+                x = bound_rate(x, self.rate_bounds[0] * area, self.rate_bounds[1] * area, self.rate_weight)
             new.append(state.v)
+        if len(new) < 6:
+            new.append(membranes[5])
         return x.flatten(1), new
 
     def step(self, frame: Tensor, state: tuple, aux: Tensor | None = None) -> tuple[Tensor, SpeckState]:
@@ -274,6 +333,10 @@ def speck(
     min_v: float | None = -4.0,
     bias: bool = True,
     readout_filter: bool = True,
+    surrogate: str = "exponential",
+    rate_bounds: Sequence[float] | None = None,
+    rate_weight: float = 0.0,
+    readout_layer: str = "c5",
 ) -> SpeckEstimator:
     """The Speck-compatible spiking estimator (six ConvIF cores, host input map and readout)."""
     width, height = frame_size(resolution, crop, "speck")
@@ -288,8 +351,23 @@ def speck(
             "min_v": min_v,
             "bias": bias,
             "readout_filter": readout_filter,
+            "surrogate": surrogate,
+            "rate_bounds": None if rate_bounds is None else tuple(rate_bounds),
+            "rate_weight": rate_weight,
+            "readout_layer": readout_layer,
         },
     )
     return SpeckEstimator(
-        spec, (height, width), tuple(channels), readout_neurons, threshold, min_v, bias, readout_filter
+        spec,
+        (height, width),
+        tuple(channels),
+        readout_neurons,
+        threshold,
+        min_v,
+        bias,
+        readout_filter,
+        surrogate=surrogate,
+        rate_bounds=None if rate_bounds is None else tuple(rate_bounds),
+        rate_weight=rate_weight,
+        readout_layer=readout_layer,
     )

@@ -18,8 +18,8 @@ surrogate          d spike / d x                                  source and def
 =================  ===========================================  =======================================
 
 ``PeriodicExponential`` is the one surrogate that needs the threshold as well as ``x = v - thr``
-(``derivative_at(x, threshold)``): below the threshold ``p = v - thr``, above it ``p`` is ``v`` folded
-into ``[-thr/2, thr/2)`` around the nearest multiple of the threshold, so a multi-spike neuron gets a
+(``derivative_at(x, threshold)``): below the threshold ``p = v - thr``, above it ``p`` is twice the distance
+of ``v`` to the nearest multiple of the threshold (in ``[-thr, thr)``), so a multi-spike neuron gets a
 gradient peak at every count step (sinabs issues 55, 73: a single exponential vanishes once a neuron
 fires more than once a step). It matches sinabs 3.1.3's ``PeriodicExponential`` (tested).
 

@@ -31,7 +31,7 @@ SMALL = {"resolution": "quarter"}  # 160x120 frames keep 50 steps of every varia
 def _model(name: str) -> torch.nn.Module:
     torch.manual_seed(0)
     model = models.build(name, **SMALL).eval()
-    if name == "speck":
+    if name in ("speck", "speck_hybrid"):
         # The chip's arithmetic: integer weights, thresholds and inputs, so every membrane is an exact
         # integer in both runtimes. With float weights a last-bit difference between onnxruntime's and
         # torch's convolution sums can move a membrane across k * threshold and change a spike count.

@@ -161,3 +161,26 @@ def test_bad_options_name_the_field():
     model = models.build("speck_hybrid")
     with pytest.raises(InputError, match="frame"):
         model.step(torch.zeros(1, 2, 240, 320), model.initial_state(1))
+
+
+def test_analysis_splits_the_energy_into_chip_and_host():
+    from spiking_attitude.analysis.energy import FIGURES
+    from spiking_attitude.analysis.report import analyze
+
+    torch.manual_seed(7)
+    model = models.build("speck_hybrid").eval()
+    frames = _frames(5, model.input_shape, 0.5, seed=8)
+    report = analyze(model, frames, chip_mappable=True, with_architecture_rows=False).report
+    split = report["energy_split"]
+    assert split["chip"]["layers"] == ["chip.e0.conv", "chip.e1.conv", "chip.e2.conv"]
+    assert split["host"]["layers"][0] == "memory.block.ff" and "predictor.output" in split["host"]["layers"]
+    per_layer = {layer["layer"]: layer for layer in report["synops"]["per_layer"]}
+    chip_synops = sum(per_layer[name]["synops_per_step"] for name in split["chip"]["layers"])
+    assert chip_synops > 0 and split["chip"]["synops_per_estimate"] == pytest.approx(chip_synops)
+    resting_uj = FIGURES["speck_resting_power"].value * 1e-3 * 0.005 * 1e6
+    low = resting_uj + chip_synops * FIGURES["speck_synop_low"].value * 1e-6
+    assert split["chip"]["speck_low_uJ"] == pytest.approx(low)
+    host_dense = sum(per_layer[name]["dense_macs_per_step"] for name in split["host"]["layers"])
+    assert split["host"]["dense_45nm_uJ"] == pytest.approx(host_dense * 4.6e-6)
+    vision = analyze(models.build("vision", resolution="quarter"), frames, with_architecture_rows=False)
+    assert vision.report["energy_split"] is None

@@ -119,6 +119,58 @@ def operation_counts(activity: Activity) -> OperationCounts:
     return OperationCounts(dense, event, graded)
 
 
+def _runs_on_host(layer: str, host_modules: tuple[str, ...]) -> bool:
+    return any(layer == name or layer.startswith(f"{name}.") for name in host_modules)
+
+
+def energy_split(activity: Activity, host_modules: tuple[str, ...]) -> dict[str, Any]:
+    """Energy per estimate of the chip part and of the host part of a split model, apart.
+
+    The chip part (layers outside ``host_modules``) is costed as Speck (resting power over 5 ms plus
+    its synaptic operations at the assumed per-synop bracket); the host part as 45 nm arithmetic:
+    dense (what a GPU or CPU executes) and event-driven (synops where its input is spikes). The two
+    are estimates of different kinds and add up only as an order of magnitude.
+    """
+    parts: dict[str, list] = {"chip": [], "host": []}
+    for record in activity.layers:
+        parts["host" if _runs_on_host(record.name, host_modules) else "chip"].append(record)
+
+    def counts(records: list) -> OperationCounts:
+        dense = event = graded = 0.0
+        for record in records:
+            summary = record.summary()
+            dense += summary["dense_macs_per_step"]
+            if record.counts_only:
+                event += summary["synops_per_step"]
+            else:
+                graded += summary["dense_macs_per_step"]
+        return OperationCounts(dense, event, graded)
+
+    chip, host = counts(parts["chip"]), counts(parts["host"])
+    chip_row = energy_row("chip", chip, chip_mappable=True).as_dict()
+    host_row = energy_row("host", host, chip_mappable=False).as_dict()
+    return {
+        "unit": "microjoule per estimate (one 5 ms step)",
+        "host_modules": list(host_modules),
+        "chip": {
+            "layers": [r.name for r in parts["chip"]],
+            "synops_per_estimate": chip.event_synops,
+            "dense_macs_per_estimate": chip.dense_macs,
+            "speck_low_uJ": chip_row["speck_low_uJ"],
+            "speck_high_uJ": chip_row["speck_high_uJ"],
+        },
+        "host": {
+            "layers": [r.name for r in parts["host"]],
+            "synops_per_estimate": host.event_synops,
+            "dense_macs_per_estimate": host.dense_macs,
+            "dense_45nm_uJ": host_row["dense_45nm_uJ"],
+            "event_45nm_uJ": host_row["event_45nm_uJ"],
+        },
+        "note": "chip: speck_resting_power x 5 ms + synops x speck_synop_low/high (assumed); host: "
+        "arithmetic-only 45 nm estimates (no memory, no static power); see source",
+    }
+
+
 def dense_macs(model: nn.Module) -> float:
     """Dense MACs of one step (independent of the data): one step on a frame of zeros."""
     frame = torch.zeros(1, 1, *tuple(model.input_shape))
@@ -192,6 +244,7 @@ def analyze(
     if inputs.frames == 0:
         raise ValueError("analyze needs at least one frame")
     counts = operation_counts(activity)
+    host_modules = getattr(model, "host_modules", ())
     layers = [record.summary() for record in activity.layers]
     geometry = _geometry(model)
     baseline = dense_macs(models.build(BASELINE, **geometry))
@@ -229,6 +282,9 @@ def analyze(
             "per_layer": layers,
         },
         "energy": {"unit": "microjoule per estimate (one 5 ms step)", "columns": COLUMN_NOTES, "rows": rows},
+        "energy_split": energy_split(activity, tuple(host_modules))
+        if host_modules and chip_mappable
+        else None,
         "source": sources(),
     }
     rates = {record.name: record.rates().numpy() for record in activity.neurons}

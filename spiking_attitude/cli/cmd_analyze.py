@@ -68,5 +68,15 @@ def run(args: argparse.Namespace) -> int:
             f"{row['variant']}: {row['dense_45nm_uJ']:.1f} uJ dense / {row['event_45nm_uJ']:.1f} uJ "
             f"event-driven per estimate at 45 nm (arithmetic-only estimates){speck}"
         )
+    for run in document["runs"]:
+        split = run.get("energy_split")
+        if split:
+            chip, host = split["chip"], split["host"]
+            print(
+                f"{run['label']} split: chip (Speck) "
+                f"{chip['speck_low_uJ']:.1f}-{chip['speck_high_uJ']:.1f} uJ, "
+                f"host {host['dense_45nm_uJ']:.1f} uJ dense / {host['event_45nm_uJ']:.1f} uJ event-driven "
+                "at 45 nm per estimate (estimates)"
+            )
     print(f"wrote {args.out}/analysis.json and figures")
     return 0

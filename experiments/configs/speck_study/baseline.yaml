@@ -1,0 +1,5 @@
+extends: base.yaml
+model:
+  name: speck
+  options:
+    resolution: quarter

@@ -47,6 +47,21 @@ def test_export_onnx(tmp_path, capsys):
     assert "over 5 streamed steps" in printed
 
 
+def test_export_onnx_of_the_host_part_of_speck_hybrid(tmp_path, capsys):
+    checkpoint = _checkpoint(tmp_path, "speck_hybrid")
+    out = tmp_path / "host.onnx"
+    args = ["export", "onnx", "--checkpoint", str(checkpoint), "--out", str(out), "--verify-steps", "5"]
+    assert main([*args, "--host-part"]) == 0
+    printed = capsys.readouterr().out
+    assert (
+        out.is_file() and "inputs frame, membrane, spikes" in printed and "over 5 streamed steps" in printed
+    )
+    refused = tmp_path / "vision.onnx"
+    vision = ["export", "onnx", "--checkpoint", str(_checkpoint(tmp_path, "vision")), "--out", str(refused)]
+    assert main([*vision, "--host-part"]) == 2
+    assert "host part" in capsys.readouterr().err and not refused.exists()
+
+
 def test_export_nir_of_speck_and_refusal_of_vision(tmp_path, capsys):
     nir = pytest.importorskip("nir")
     out = tmp_path / "speck.nir"
@@ -150,3 +165,15 @@ def test_quantization_aware_finetuning_from_the_command_line(tmp_path, capsys, q
     assert {"float", "quantized", "qat_float", "qat_quantized"} <= set(metrics)
     exported = json.loads((out / "speck_config.json").read_text())
     assert exported["cnn_layers"][0]["weights"] == q.weight.transpose(2, 3).tolist()
+
+
+def test_export_speck_of_speck_hybrid_writes_the_chip_part_only(tmp_path, capsys, quarter_recording):
+    out = tmp_path / "hybrid"
+    checkpoint = _checkpoint(tmp_path, "speck_hybrid")
+    args = ["export", "speck", "--checkpoint", str(checkpoint), "--out", str(out)]
+    assert main([*args, "--data", str(quarter_recording), "--max-frames", "30"]) == 0
+    config = json.loads((out / "speck_config.json").read_text())
+    assert [layer["name"] for layer in config["cnn_layers"]] == ["chip.e0", "chip.e1", "chip.e2"]
+    assert config["cnn_layers"][-1]["monitor_enable"] and config["readout"]["neurons"] == [64 * 16 * 16]
+    metrics = json.loads((out / "quantization_metrics.json").read_text())
+    assert metrics["n_frames"] == 30 and {"float", "quantized"} <= set(metrics)

@@ -2,6 +2,8 @@
 
 - ``onnx``: one streaming step, state as explicit inputs and outputs (``deployment.onnx``); the file
   is checked against torch in onnxruntime over ``--verify-steps`` steps (0 to skip).
+  ``--host-part`` exports only what a split model (``speck_hybrid``) runs off the chip: its input is
+  the chip's output spike counts of one step.
 - ``nir``: the spiking part of ``speck`` or ``vision_snn`` (``deployment.nir``); other variants have
   none and are refused.
 - ``speck``: check every chip limit, assign cores, quantize, write ``PATH/speck_config.json`` and
@@ -28,6 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=int,
         default=20,
         help="onnx: steps compared with torch in onnxruntime (0: skip)",
+    )
+    parser.add_argument(
+        "--host-part",
+        action="store_true",
+        help="onnx: only the off-chip part of a chip/host model (speck_hybrid), fed the chip's spikes",
     )
     parser.add_argument("--data", default=None, help="speck: score float vs quantized on this recording")
     parser.add_argument(
@@ -150,8 +157,16 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(None, "--verify-steps", "0 or a positive number of steps", str(args.verify_steps))
     if args.target != "speck" and (args.data or args.qat_config):
         raise InputError(None, "--data/--qat-config", "only with 'export speck'", args.target)
+    if args.host_part and args.target != "onnx":
+        raise InputError(None, "--host-part", "only with 'export onnx'", args.target)
     record = read_checkpoint(args.checkpoint)
     model = build_model(record)
+    if args.host_part:
+        if not hasattr(model, "host_part"):
+            raise InputError(
+                record["_path"], "model", "a chip/host model with a host part (speck_hybrid)", model.spec.name
+            )
+        model = model.host_part().eval()
     if args.target == "onnx":
         return _onnx(args, model)
     if args.target == "nir":

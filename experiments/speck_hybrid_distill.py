@@ -52,7 +52,7 @@ def teacher_target(spikes: torch.Tensor, out_hw: tuple[int, int]) -> torch.Tenso
     return 0.5 * (padded[..., :-1, :] + padded[..., 1:, :])[..., :h, :]
 
 
-def distil(student, teacher, data, steps: int, lr: float, log_every: int = 20):
+def distil(student, teacher, data, steps: int, lr: float, log_every: int = 20, on_log=None):
     chip_parameters = list(student.chip.parameters())
     for parameter in student.parameters():
         parameter.requires_grad_(False)
@@ -98,6 +98,8 @@ def distil(student, teacher, data, steps: int, lr: float, log_every: int = 20):
                     flush=True,
                 )
                 window_loss = 0.0
+                if on_log is not None:
+                    on_log(log)
             if step >= steps:
                 break
         else:
@@ -138,12 +140,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     torch.set_num_threads(config.run.threads or 1)
-    log = distil(student, teacher, data, args.steps, args.lr)
     prov = dict(provenance())
     prov["init"] = origin(start, name=config.model.init)
     prov["teacher"] = origin(teacher_record, name=args.teacher)
-    prov["distillation"] = {"steps": args.steps, "lr": args.lr, "config": str(args.config), "log": log}
-    save_checkpoint(args.out, student, progress={"step": 0}, provenance=prov, data=start.get("data"))
+
+    def save(log: list[dict]) -> None:  # after every logged window: an interrupted run keeps its work
+        prov["distillation"] = {
+            "steps": log[-1]["step"],
+            "lr": args.lr,
+            "config": str(args.config),
+            "log": log,
+        }
+        save_checkpoint(
+            args.out,
+            student,
+            progress={"step": 0},
+            provenance=prov,
+            data=start.get("data"),
+            config=config.to_plain(),
+        )
+
+    log = distil(student, teacher, data, args.steps, args.lr, on_log=save)
+    save(log)
     print(f"wrote {args.out} ({log[-1]['cpu_s']:.0f} CPU-s, final loss {log[-1]['loss']:.4f})")
     return 0 if math.isfinite(log[-1]["loss"]) else 1
 

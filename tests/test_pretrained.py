@@ -17,7 +17,7 @@ from spiking_attitude.train.checkpoint import PRETRAINED_DIR, available_pretrain
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-SHIPPED = ("vision", "vision_snn", "speck")
+SHIPPED = ("vision", "vision_snn", "speck", "speck_hybrid")
 
 
 def test_the_issue_s_estimators_are_shipped():
@@ -178,3 +178,34 @@ def test_a_run_record_is_made_portable_when_shipped(tmp_path):
     assert "a clean checkout" in ship.code_line(clean["provenance"])
     listed = ship.code_line({"git_revision": "c" * 40, "git_modified": ["spiking_attitude/x.py"]})
     assert "local changes to `spiking_attitude/x.py`" in listed
+
+
+def test_shipped_speck_hybrid_chip_part_maps_and_host_part_exports(tmp_path):
+    pytest.importorskip("sinabs")
+    pytest.importorskip("onnxruntime")
+    from fake_samna import fake_samna
+
+    from deployment.onnx.export import export_onnx
+    from deployment.onnx.runtime import OnnxStreamingRunner
+    from deployment.speck import check_model
+    from deployment.speck.sinabs_bridge import to_sinabs
+
+    model = load_checkpoint("speck_hybrid")
+    assert check_model(model) == []
+    network, input_shape = to_sinabs(model, quantized=True)
+    with fake_samna():
+        from sinabs.backend.dynapcnn import DynapcnnNetwork
+        from sinabs.backend.dynapcnn.chips.speck2f import Speck2FConfigBuilder
+
+        chip = DynapcnnNetwork(network, input_shape=input_shape, discretize=True)
+        cores = Speck2FConfigBuilder.map_layers_to_cores(chip.dynapcnn_layers)
+    assert len(set(cores.values())) == 3
+    host = model.host_part()
+    runner = OnnxStreamingRunner(export_onnx(host, tmp_path / "host.onnx"))
+    spikes = torch.poisson(
+        torch.full((1, *host.input_shape), 0.3), generator=torch.Generator().manual_seed(0)
+    )
+    with torch.no_grad():
+        estimate, _ = host.step(spikes, host.initial_state(1))
+    onnx_estimate, _ = runner.step(spikes, runner.initial_state(1))
+    assert float((estimate - torch.from_numpy(onnx_estimate)).abs().max()) <= 1e-4

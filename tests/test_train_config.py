@@ -8,6 +8,7 @@ import pytest
 import torch
 import yaml
 
+from spiking_attitude import models
 from spiking_attitude.errors import InputError
 from spiking_attitude.train.config import load_config
 
@@ -251,7 +252,7 @@ def _cuda_device(c):
         (
             lambda c: c["model"].update(name="visoin"),
             "model.name",
-            "expected one of speck, vision, vision_ff",
+            f"expected one of {', '.join(models.available())}, found 'visoin'",
         ),
         (
             lambda c: c["optim"].update(batch_size="two"),

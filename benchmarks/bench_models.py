@@ -43,6 +43,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -140,13 +141,19 @@ def bf16_deviation(model: torch.nn.Module, resolution: str, n_frames: int = 200)
 
 
 # ------------------------------------------------------------------------------------------ training
-def training_step_fn(model, optimizer):
+def training_step_fn(model, optimizer, bfloat16: bool = False, clip_norm: float | None = None):
+    """One truncated-BPTT window: weighted MSE, Adam (optionally under CPU bfloat16 autocast and with
+    the gradient norm clipped, as the CPU recipe trains); returns the detached next state."""
+
     def train_window(frames, labels, aux, state):
-        estimate, state = model(frames, state, aux=aux)
-        error = (estimate - labels) ** 2
-        loss = 10.0 * error[..., :2].mean() + error[..., 2:].mean()
+        with torch.autocast("cpu", dtype=torch.bfloat16) if bfloat16 else nullcontext():
+            estimate, state = model(frames, state, aux=aux)
+            error = (estimate.float() - labels) ** 2
+            loss = 10.0 * error[..., :2].mean() + error[..., 2:].mean()
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        if clip_norm is not None:
+            torch.nn.utils.clip_grad_norm_(model.parameters(), clip_norm)
         optimizer.step()
         return type(state)(*(s.detach() for s in state))
 

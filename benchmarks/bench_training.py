@@ -31,13 +31,12 @@ import platform
 import statistics
 import sys
 import time
-from contextlib import nullcontext
 from pathlib import Path
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_models import load, matmul_gflops, poisson_frames
+from bench_models import load, matmul_gflops, poisson_frames, training_step_fn
 
 from spiking_attitude import models
 from spiking_attitude.models.cost import step_flops
@@ -59,19 +58,11 @@ def make_step(name: str, resolution: str, setup: dict, batch: int, window: int):
     optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
     labels = torch.randn(window, batch, 4) * 0.1
     aux = torch.randn(window, batch, model.aux_size) if model.aux_size else None
+    train_window = training_step_fn(model, optimizer, bfloat16=setup["bf16"], clip_norm=1.0)
     state = [model.initial_state(batch)]
 
     def step() -> None:
-        context = torch.autocast("cpu", dtype=torch.bfloat16) if setup["bf16"] else nullcontext()
-        with context:
-            estimate, new_state = model(frames, state[0], aux=aux)
-            error = (estimate.float() - labels) ** 2
-            loss = 10.0 * error[..., :2].mean() + error[..., 2:].mean()
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-        optimizer.step()
-        state[0] = type(new_state)(*(s.detach() for s in new_state))
+        state[0] = train_window(frames, labels, aux, state[0])
 
     step()  # warm-up: oneDNN chooses its kernels on the first calls
     step()

@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 
 from deployment.speck.quantize import integer_model
+from experiments.evaluate_heldout import held_out_sets
 from spiking_attitude.analysis.activity import ActivityRecorder
 from spiking_attitude.errors import InputError
-from spiking_attitude.evaluate.report import figures
+from spiking_attitude.evaluate.report import constant_predictions, figures
 from spiking_attitude.train.checkpoint import build_model, read_checkpoint
 from spiking_attitude.train.data_setup import EvaluationData
 from spiking_attitude.train.run_dir import write_text_atomic
@@ -63,17 +63,6 @@ def run_file(model, evaluation: EvaluationData, path: Path, max_frames: int | No
     return np.concatenate(out) * RAD_TO_DEG, target, neurons, synops
 
 
-def _rmse_ratio(predictions, targets, mean_deg) -> tuple[float, float]:
-    pred, tgt = np.concatenate(predictions), np.concatenate(targets)
-    att = math.sqrt(np.mean((pred[:, :2] - tgt[:, :2]) ** 2)) / math.sqrt(
-        np.mean((mean_deg[:2] - tgt[:, :2]) ** 2)
-    )
-    rate = math.sqrt(np.mean((pred[:, 2:] - tgt[:, 2:]) ** 2)) / math.sqrt(
-        np.mean((mean_deg[2:] - tgt[:, 2:]) ** 2)
-    )
-    return att, rate
-
-
 def measure(record: dict, splits: dict[str, list[Path]], max_frames: int | None) -> dict[str, Any]:
     model = build_model(record).eval()
     candidates = {"float": model, "quantized": integer_model(model).eval()}
@@ -96,14 +85,14 @@ def measure(record: dict, splits: dict[str, list[Path]], max_frames: int | None)
                     old = synops.get(layer, (0.0, 0))
                     synops[layer] = (old[0] + ops, old[1] + steps)
             figs, _ = figures(predictions, targets, evaluation.frame_ms)
-            att_ratio, rate_ratio = _rmse_ratio(predictions, targets, mean_deg)
+            reference, _ = figures(constant_predictions(targets, mean_deg), targets, evaluation.frame_ms)
             block[name] = {
                 **{
                     k: figs[k]
                     for k in ("attitude_rmse_deg", "rate_rmse_dps", "attitude_masd_deg", "rate_masd_dps")
                 },
-                "attitude_ratio": att_ratio,
-                "rate_ratio": rate_ratio,
+                "attitude_ratio": figs["attitude_rmse_deg"] / reference["attitude_rmse_deg"],
+                "rate_ratio": figs["rate_rmse_dps"] / reference["rate_rmse_dps"],
                 "n_frames": int(sum(len(p) for p in predictions)),
             }
             for layer, (total, count, steps) in spikes.items():
@@ -179,17 +168,12 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     try:
         record = read_checkpoint(args.checkpoint)
-        splits_path = args.data / "splits.yaml"
-        if not splits_path.is_file():
-            raise InputError(splits_path, None, "the held-out dataset's splits.yaml", "no such file")
-        listed = yaml.safe_load(splits_path.read_text()) or {}
-        splits = {
-            name: [args.data / f for f in files]
-            for name, files in listed.items()
-            if isinstance(files, list) and (args.splits is None or name in args.splits)
-        }
+        listed = held_out_sets(args.data)
+        splits = {name: files for name, files in listed.items() if args.splits is None or name in args.splits}
         if not splits:
-            raise InputError(splits_path, None, "at least one split of files", repr(list(listed)))
+            raise InputError(
+                args.data / "splits.yaml", None, "at least one split of files", repr(list(listed))
+            )
         result = measure(record, splits, args.max_frames)
     except InputError as error:
         print(f"error: {error}", file=sys.stderr)

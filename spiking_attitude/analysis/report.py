@@ -106,10 +106,11 @@ def run_recorded(
     return activity, inputs
 
 
-def operation_counts(activity: Activity) -> OperationCounts:
-    """Per-estimate totals: dense MACs, synops of count-fed layers, dense MACs of graded-fed layers."""
+def operation_counts(layers: Iterable[Any]) -> OperationCounts:
+    """Per-estimate totals of the layer records ``layers`` (an :class:`Activity`'s ``layers``, or a
+    part of them): dense MACs, synops of count-fed layers, dense MACs of graded-fed layers."""
     dense = event = graded = 0.0
-    for record in activity.layers:
+    for record in layers:
         summary = record.summary()
         dense += summary["dense_macs_per_step"]
         if record.counts_only:
@@ -134,19 +135,7 @@ def energy_split(activity: Activity, host_modules: tuple[str, ...]) -> dict[str,
     parts: dict[str, list] = {"chip": [], "host": []}
     for record in activity.layers:
         parts["host" if _runs_on_host(record.name, host_modules) else "chip"].append(record)
-
-    def counts(records: list) -> OperationCounts:
-        dense = event = graded = 0.0
-        for record in records:
-            summary = record.summary()
-            dense += summary["dense_macs_per_step"]
-            if record.counts_only:
-                event += summary["synops_per_step"]
-            else:
-                graded += summary["dense_macs_per_step"]
-        return OperationCounts(dense, event, graded)
-
-    chip, host = counts(parts["chip"]), counts(parts["host"])
+    chip, host = operation_counts(parts["chip"]), operation_counts(parts["host"])
     chip_row = energy_row("chip", chip, chip_mappable=True).as_dict()
     host_row = energy_row("host", host, chip_mappable=False).as_dict()
     return {
@@ -243,7 +232,7 @@ def analyze(
     activity, inputs = run_recorded(model, chunks)
     if inputs.frames == 0:
         raise ValueError("analyze needs at least one frame")
-    counts = operation_counts(activity)
+    counts = operation_counts(activity.layers)
     host_modules = getattr(model, "host_modules", ())
     layers = [record.summary() for record in activity.layers]
     geometry = _geometry(model)

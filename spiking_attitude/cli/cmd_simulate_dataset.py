@@ -49,16 +49,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from spiking_attitude.cli.outputs import output_folder
     from spiking_attitude.sim.dataset import generate_dataset, load_config, merge_shards, read_manifest
-    from spiking_attitude.sim.shards import Shard, shard_jobs
+    from spiking_attitude.sim.shards import Shard
 
     output_folder(args.out)
     shard = Shard.parse(args.shard) if args.shard is not None else None
     config = load_config(args.config)
     if args.merge:
         manifest_path = merge_shards(config, args.out)
-    else:
-        if shard is not None:  # a shard with nothing to do is an error before any work starts
-            shard_jobs([job.duration_s for job in config.jobs], shard)
+    else:  # a shard with nothing to do is refused by generate_dataset before any work starts
         manifest_path = generate_dataset(
             config,
             args.out,

@@ -104,6 +104,52 @@ def check_rate_bounds(
     return float(bounds[0]), float(bounds[1])
 
 
+#: A chip layer of a table: (name, in channels, out channels, kernel, stride, padding, sum pool).
+ChipLayer = tuple[str, int, int, int, int, int, int]
+
+
+def build_chip(table: Sequence[ChipLayer], **neuron_options) -> nn.Sequential:
+    """The chip's ``ConvIF`` cores of ``table`` (``neuron_options``: threshold, floor, surrogate, bias,
+    ...), initialised as the module docstring says: Kaiming-uniform weights divided by the sum-pooling
+    area in front of the layer, zero biases."""
+    chip = nn.Sequential(
+        OrderedDict(
+            (name, nm.ConvIF(c_in, c_out, k, stride=s, padding=p, pool=pool, **neuron_options))
+            for name, c_in, c_out, k, s, p, pool in table
+        )
+    )
+    previous_pool = 1
+    for layer in chip:
+        nn.init.kaiming_uniform_(layer.conv.weight, nonlinearity="linear")
+        layer.conv.weight.data /= previous_pool**2
+        if layer.conv.bias is not None:
+            nn.init.zeros_(layer.conv.bias)
+        previous_pool = layer.pool
+    return chip
+
+
+def chip_neuron_shapes(chip: nn.Sequential, input_hw: tuple[int, int]) -> list[tuple[int, int, int]]:
+    """(channels, height, width) of each chip layer's neurons, for an input of ``input_hw``."""
+    shapes, hw = [], input_hw
+    for layer in chip:
+        hw = layer.output_spatial_shape(hw)
+        shapes.append((layer.conv.out_channels, *hw))
+        hw = (hw[0] // layer.pool, hw[1] // layer.pool)
+    return shapes
+
+
+def run_steps(model: nn.Module, frames: Tensor, state: tuple, aux: Tensor | None = None):
+    """``model.forward`` of a streaming model: a sequence (T, B, 2, H, W) -> estimates (T, B, 4) and
+    the final state, as T calls of ``model.step`` (so the two are equal by construction)."""
+    if not isinstance(frames, Tensor) or frames.dim() != 5:
+        raise InputError(model.name, "frames", f"shape (T, B, {', '.join(map(str, model.input_shape))})")
+    estimates = []
+    for t in range(frames.shape[0]):
+        estimate, state = model.step(frames[t], state, None if aux is None else aux[t])
+        estimates.append(estimate)
+    return torch.stack(estimates), state
+
+
 class SpeckState(NamedTuple):
     """Membrane potentials of the six chip layers (B, C, H, W) and the host's filtered counts (B, R)."""
 
@@ -227,31 +273,11 @@ class SpeckEstimator(nn.Module):
             min_v=min_v,
             surrogate=chip_surrogate(surrogate, "speck"),
         )
-        self.chip = nn.Sequential(
-            OrderedDict(
-                (name, nm.ConvIF(c_in, c_out, k, stride=s, padding=p, pool=pool, **options))
-                for name, c_in, c_out, k, s, p, pool in table
-            )
-        )
-        previous_pool = 1
-        for layer in self.chip:
-            nn.init.kaiming_uniform_(layer.conv.weight, nonlinearity="linear")
-            layer.conv.weight.data /= previous_pool**2
-            if layer.conv.bias is not None:
-                nn.init.zeros_(layer.conv.bias)
-            previous_pool = layer.pool
-        self.neuron_shapes = self._neuron_shapes()
+        self.chip = build_chip(table, **options)
+        self.neuron_shapes = chip_neuron_shapes(self.chip, self.chip_input_shape[1:])
         c, h, w = self.neuron_shapes[-1]
         self.readout_neurons = c * h * w
         self.readout = SpikeCountReadout(self.readout_neurons, filtered=readout_filter)
-
-    def _neuron_shapes(self) -> list[tuple[int, int, int]]:
-        shapes, hw = [], self.chip_input_shape[1:]
-        for layer in self.chip:
-            hw = layer.output_spatial_shape(hw)
-            shapes.append((layer.conv.out_channels, *hw))
-            hw = (hw[0] // layer.pool, hw[1] // layer.pool)
-        return shapes
 
     @property
     def name(self) -> str:
@@ -311,13 +337,7 @@ class SpeckEstimator(nn.Module):
 
     def forward(self, frames: Tensor, state: tuple, aux: Tensor | None = None) -> tuple[Tensor, SpeckState]:
         """A sequence (T, B, 2, H, W) -> estimates (T, B, 4) and the final state; equals T steps."""
-        if not isinstance(frames, Tensor) or frames.dim() != 5:
-            raise InputError(self.name, "frames", f"shape (T, B, {', '.join(map(str, self.input_shape))})")
-        estimates = []
-        for t in range(frames.shape[0]):
-            estimate, state = self.step(frames[t], state, None if aux is None else aux[t])
-            estimates.append(estimate)
-        return torch.stack(estimates), state
+        return run_steps(self, frames, state, aux)
 
     def extra_repr(self) -> str:
         return f"name={self.name!r}, input_shape={self.input_shape}, chip_input_shape={self.chip_input_shape}"

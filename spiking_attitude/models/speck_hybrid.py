@@ -42,7 +42,6 @@ Design choices:
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -56,7 +55,14 @@ from spiking_attitude.models.inputs import frame_size
 from spiking_attitude.models.memory import SpikingMemory
 from spiking_attitude.models.outputs import output_scaling_module
 from spiking_attitude.models.registry import ModelSpec, register
-from spiking_attitude.models.speck import CHIP_INPUT_SIZE, InputMap, chip_surrogate
+from spiking_attitude.models.speck import (
+    CHIP_INPUT_SIZE,
+    InputMap,
+    build_chip,
+    chip_neuron_shapes,
+    chip_surrogate,
+    run_steps,
+)
 from spiking_attitude.models.vision import (
     DECODER_LAYERS,
     MEMORY_KERNEL,
@@ -165,18 +171,8 @@ class SpeckHybridEstimator(nn.Module):
             min_v=min_v,
             surrogate=chip_surrogate(surrogate, "speck_hybrid"),
         )
-        self.chip = nn.Sequential(
-            OrderedDict(
-                (name, nm.ConvIF(c_in, c_out, k, stride=s, padding=p, pool=pool, **options))
-                for name, c_in, c_out, k, s, p, pool in table
-            )
-        )
-        previous_pool = 1
-        for layer in self.chip:
-            nn.init.kaiming_uniform_(layer.conv.weight, nonlinearity="linear")
-            layer.conv.weight.data /= previous_pool**2
-            previous_pool = layer.pool
-        self.neuron_shapes = self._neuron_shapes()
+        self.chip = build_chip(table, **options)
+        self.neuron_shapes = chip_neuron_shapes(self.chip, self.chip_input_shape[1:])
         self.chip_output_shape = self.neuron_shapes[-1]
         _, h, w = self.chip_output_shape
         self.memory = SpikingMemory(c2, MEMORY_KERNEL, memory_readout, MEMORY_LEAK_INIT)
@@ -186,14 +182,6 @@ class SpeckHybridEstimator(nn.Module):
             flat = self.decoder(torch.zeros(1, c2, h, w)).numel()
         self.predictor = Predictor(flat, PREDICTOR_HIDDEN, N_OUTPUTS)
         self.output_scaling = output_scaling_module(output_scaling, "speck_hybrid")
-
-    def _neuron_shapes(self) -> list[tuple[int, int, int]]:
-        shapes, hw = [], self.chip_input_shape[1:]
-        for layer in self.chip:
-            hw = layer.output_spatial_shape(hw)
-            shapes.append((layer.conv.out_channels, *hw))
-            hw = (hw[0] // layer.pool, hw[1] // layer.pool)
-        return shapes
 
     @property
     def name(self) -> str:
@@ -258,13 +246,7 @@ class SpeckHybridEstimator(nn.Module):
         self, frames: Tensor, state: tuple, aux: Tensor | None = None
     ) -> tuple[Tensor, SpeckHybridState]:
         """A sequence (T, B, 2, H, W) -> estimates (T, B, 4) and the final state; equals T steps."""
-        if not isinstance(frames, Tensor) or frames.dim() != 5:
-            raise InputError(self.name, "frames", f"shape (T, B, {', '.join(map(str, self.input_shape))})")
-        estimates = []
-        for t in range(frames.shape[0]):
-            estimate, state = self.step(frames[t], state, None if aux is None else aux[t])
-            estimates.append(estimate)
-        return torch.stack(estimates), state
+        return run_steps(self, frames, state, aux)
 
     def extra_repr(self) -> str:
         return (

@@ -380,9 +380,8 @@ def generate_dataset(
     flight = FlightConfig.from_dict(config.flight, config.source)
     results: dict[int, dict[str, Any]] = {}
     todo: list[int] = []
-    for index in longest_first(durations):
-        if index not in selected:
-            continue
+    chosen = set(selected)
+    for index in (i for i in longest_first(durations) if i in chosen):
         job = config.jobs[index]
         done = None if force else _existing(out / job.relative_path, job, config, flight)
         if done is not None:

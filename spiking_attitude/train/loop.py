@@ -138,14 +138,20 @@ def detach_state(state: tuple) -> tuple:
     return type(state)(*(s.detach() for s in state))
 
 
+def autocast_dtype(config: TrainConfig, device: torch.device) -> torch.dtype | None:
+    """The autocast dtype of ``run.amp`` on ``device`` (None: float32), resolved once per run."""
+    if not resolve_amp(config.run.amp, config.run.amp_dtype, device):
+        return None
+    return torch.bfloat16 if config.run.amp_dtype == "bfloat16" else torch.float16
+
+
 @contextmanager
-def _autocast(config: TrainConfig, device: torch.device, enabled: bool = True):
-    if enabled and resolve_amp(config.run.amp, config.run.amp_dtype, device):
-        dtype = torch.bfloat16 if config.run.amp_dtype == "bfloat16" else torch.float16
+def _autocast(dtype: torch.dtype | None, device: torch.device):
+    if dtype is None:
+        yield
+    else:
         with torch.autocast(device_type=device.type, dtype=dtype):
             yield
-    else:
-        yield
 
 
 @torch.no_grad()
@@ -165,6 +171,7 @@ def validate(
     ``rate_masd_dps``: near zero means a collapsed, constant output).
     """
     model.eval()
+    dtype = autocast_dtype(config, device) if config.validation.precision == "train" else None
     # loss*n, att_se, rate_se, n_frames, n_att_values, ref att_se, ref rate_se, att_asd, rate_asd, n_diffs
     sums = torch.zeros(10, dtype=torch.float64)
     w_att, w_rate = config.optim.attitude_weight, config.optim.rate_weight
@@ -176,7 +183,7 @@ def validate(
             frames = chunk["frames"].to(device, non_blocking=True)  # (t, 1, 2, H, W)
             labels = chunk["labels"].to(device).float()
             aux = None if chunk.get("aux") is None else chunk["aux"].to(device)
-            with _autocast(config, device, enabled=config.validation.precision == "train"):
+            with _autocast(dtype, device):
                 estimate, state = model(frames, state, aux=aux)
             estimate = estimate.float()
             err2 = (estimate - labels) ** 2
@@ -317,6 +324,7 @@ class Trainer:
         )
         use_scaler = run_cfg.amp is True and run_cfg.amp_dtype == "float16" and device.type == "cuda"
         self.scaler = torch.amp.GradScaler("cuda") if use_scaler else None
+        self.autocast_dtype = autocast_dtype(config, device)
         self.progress = Progress()
         self.label_stats = data.label_stats
         self.resumed = record is not None
@@ -487,7 +495,7 @@ class Trainer:
             state = self.model.initial_state(batch_size, device=self.device)
         else:
             state = detach_state(self.carry)
-        with _autocast(self.config, self.device):
+        with _autocast(self.autocast_dtype, self.device):
             estimate, state = self.net(frames, state, aux=aux)
         parts = weighted_mse(estimate, labels, optim_cfg.attitude_weight, optim_cfg.rate_weight)
         loss_value = parts.loss.item()

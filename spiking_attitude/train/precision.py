@@ -35,16 +35,10 @@ def cpu_features() -> dict[str, bool]:
     }
 
 
-@functools.cache
-def _cuda_bfloat16() -> bool:
-    """Asked once: ``_autocast`` resolves the precision every training step."""
-    return bool(torch.cuda.is_bf16_supported())
-
-
 def fast_bfloat16(device: torch.device) -> bool:
     """Whether bfloat16 matrix arithmetic is native (fast) on ``device``."""
     if device.type == "cuda":
-        return _cuda_bfloat16()
+        return bool(torch.cuda.is_bf16_supported())
     features = cpu_features()
     return features["avx512_bf16"] or features["amx"]
 

@@ -41,9 +41,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from spiking_attitude.events import EventArray
+from spiking_attitude.sim import dvs
 from spiking_attitude.sim.camera import CameraModel
-from spiking_attitude.sim.reference import dvs, substeps
-from spiking_attitude.sim.reference.dvs import DvsParams, DvsState, SubSteps
+from spiking_attitude.sim.dvs import DvsParams, DvsState, SubSteps
+from spiking_attitude.sim.reference import substeps
 from spiking_attitude.sim.reference.render import Renderer
 from spiking_attitude.sim.trajectory import PoseFunction, PoseTable
 from spiking_attitude.sim.world import Scene

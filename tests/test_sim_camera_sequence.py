@@ -200,6 +200,39 @@ def test_dataset_generation_simulates_a_changed_event_model_again(tmp_path, chan
     assert again["splits"]["test"][0].get("reused")
 
 
+def test_an_entry_may_fly_another_scene_seed(tmp_path):
+    """An entry's ``scene_seed`` flies its flights in another build of the scene (its own file name,
+    recorded in the file and the manifest); the dataset's own seed keeps the plain names; the same
+    flight seed in two scene seeds is two flights, and the same one twice is refused."""
+    splits = {
+        "train": [
+            {"scene": "poster", "duration_s": 0.1, "seeds": [1]},
+            {"scene": "poster", "duration_s": 0.1, "seeds": [1], "scene_seed": 5},
+            {"scene": "poster", "duration_s": 0.1, "seeds": [2], "scene_seed": 0},
+        ]
+    }
+    config = parse_config({"name": "tiny", "resolution": "quarter", "splits": splits}, "tiny.yaml")
+    assert [job.relative_path for job in config.jobs] == [
+        "train/poster_1.h5",
+        "train/poster-s5_1.h5",
+        "train/poster_2.h5",
+    ]
+    manifest = read_manifest(generate_dataset(config, tmp_path / "ds", workers=1, progress=False))
+    entries = manifest["splits"]["train"]
+    assert [e["scene_seed"] for e in entries] == [0, 5, 0]
+    plain, other = (read_recording(e["path"]) for e in entries[:2])
+    assert plain.attrs["scene_seed"] == 0 and other.attrs["scene_seed"] == 5
+    assert plain.attrs["seed"] == other.attrs["seed"] == 1
+    # Another poster under the same flight: other events (the labels are the same flight's).
+    assert entries[0]["n_events"] != entries[1]["n_events"]
+    again = read_manifest(generate_dataset(config, tmp_path / "ds", workers=1, progress=False))
+    assert all(e.get("reused") for e in again["splits"]["train"])
+    twice = {"train": [splits["train"][1], {**splits["train"][1], "duration_s": 0.2}]}
+    with pytest.raises(InputError) as exc:
+        parse_config({"name": "tiny", "splits": twice}, "twice.yaml")
+    assert exc.value.field == "splits.train[1].seeds[0]" and "scene seed 5" in exc.value.found
+
+
 def entry(**kw):
     return {"splits": {"train": [{"scene": "arena", "duration_s": 1, "seeds": [1], **kw}]}}
 
@@ -212,6 +245,7 @@ def entry(**kw):
         (entry(scene="mars"), "splits.train[0].scene"),
         (entry(duration_s=-1), "splits.train[0].duration_s"),
         (entry(envelope={"height": 2}), "splits.train[0].envelope.height"),
+        (entry(scene_seed=-1), "splits.train[0].scene_seed"),
         ({"dvs": {"threshold": 0.3}}, "dvs.threshold"),
         (
             {

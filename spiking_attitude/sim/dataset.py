@@ -13,12 +13,16 @@ Config (``experiments/configs/dataset_*.yaml``)::
     splits:
       train:
         - {scene: arena, duration_s: 20, seeds: [1, 2, 3, 4]}
+        - {scene: arena, duration_s: 20, seeds: [31, 32], scene_seed: 3}   # another arena
       test:
         - {scene: arena, duration_s: 15, seeds: [201], envelope: {centre: [2.0, 0.0]}}
 
 ``envelope`` overrides fields of the scene's :class:`~spiking_attitude.sim.pilot.FlightEnvelope` (for
-instance, test flights over an unseen part of the arena). A flight (scene, seed, envelope) may appear
-only once in the whole config: the same flight in two splits would leak.
+instance, test flights over an unseen part of the arena). An entry's ``scene_seed`` overrides the
+dataset's for its flights: the same kind of scene built from another seed (another hall with other
+floor mats, markings and wall equipment), so a training set can span several places while the test
+flights stay in one that no training flight saw. A flight (scene, scene seed, seed, envelope) may
+appear only once in the whole config: the same flight in two splits would leak.
 
 Output folder::
 
@@ -26,7 +30,7 @@ Output folder::
                          config's ``data.splits`` can point at it directly)
     DIR/manifest.json    format, name, config, resolution, provenance, and per split the entries
                          {file, scene, seed, duration_s, n_events, wall_s, envelope}
-    DIR/<split>/<scene>_<seed>.h5
+    DIR/<split>/<scene>_<seed>.h5   (<scene>-s<scene seed>_<seed>.h5 for an entry's own scene seed)
     DIR/shards/manifest-K-of-N.json   instead of the two files above, for the K-th of N shards
                          (``--shard K/N``; :mod:`spiking_attitude.sim.shards`), until the merge
 
@@ -85,7 +89,7 @@ _TOP_KEYS = {
     "splits",
     "description",
 }
-_ENTRY_KEYS = {"scene", "duration_s", "seeds", "envelope"}
+_ENTRY_KEYS = {"scene", "duration_s", "seeds", "envelope", "scene_seed"}
 
 
 @dataclass(frozen=True)
@@ -97,10 +101,16 @@ class SequenceJob:
     seed: int
     duration_s: float
     envelope: dict[str, Any] = field(default_factory=dict)
+    scene_seed: int | None = None  # None: the dataset's scene seed
 
     @property
     def relative_path(self) -> str:
-        return f"{self.split}/{self.scene}_{self.seed}.h5"
+        scene = self.scene if self.scene_seed is None else f"{self.scene}-s{self.scene_seed}"
+        return f"{self.split}/{scene}_{self.seed}.h5"
+
+    def scene_seed_in(self, config: DatasetConfig) -> int:
+        """The scene seed this sequence is flown in: its own, else the dataset's."""
+        return config.scene_seed if self.scene_seed is None else self.scene_seed
 
 
 @dataclass(frozen=True)
@@ -215,23 +225,29 @@ def parse_config(data: Any, source: str = "dataset config") -> DatasetConfig:
                 if key not in envelope_fields:
                     raise InputError(src, f"{where}.envelope.{key}", f"one of {sorted(envelope_fields)}")
             envelope = {k: tuple(v) if isinstance(v, list) else v for k, v in envelope.items()}
+            own_scene_seed = None
+            if "scene_seed" in entry:
+                own_scene_seed = _int(entry["scene_seed"], src, f"{where}.scene_seed")
+                if own_scene_seed == scene_seed:  # the dataset's own: the same files as without
+                    own_scene_seed = None
             for j, seed in enumerate(seeds):
                 seed = _int(seed, src, f"{where}.seeds[{j}]")
-                key = (scene, seed, json.dumps(envelope, sort_keys=True, default=str))
+                flown_in = scene_seed if own_scene_seed is None else own_scene_seed
+                key = (scene, flown_in, seed, json.dumps(envelope, sort_keys=True, default=str))
                 if key in seen:
                     raise InputError(
                         src,
                         f"{where}.seeds[{j}]",
-                        "each flight (scene, seed, envelope) only once in the dataset",
-                        f"{scene} seed {seed} also in {seen[key]}",
+                        "each flight (scene, scene seed, seed, envelope) only once in the dataset",
+                        f"{scene} (scene seed {flown_in}) seed {seed} also in {seen[key]}",
                     )
                 seen[key] = where_split
-                job = SequenceJob(split, scene, seed, float(duration), envelope)
+                job = SequenceJob(split, scene, seed, float(duration), envelope, own_scene_seed)
                 if job.relative_path in files:
                     raise InputError(
                         src,
                         f"{where}.seeds[{j}]",
-                        "each file <split>/<scene>_<seed>.h5 only once (one envelope per scene and seed)",
+                        "each file <split>/<scene>_<seed>.h5 only once (one envelope per flight)",
                         f"{job.relative_path} also from {files[job.relative_path]}",
                     )
                 files[job.relative_path] = where
@@ -323,7 +339,7 @@ def _run_job(
         job.seed,
         config.resolution,
         Path(out_dir) / job.relative_path,
-        scene_seed=config.scene_seed,
+        scene_seed=job.scene_seed_in(config),
         camera_seed=config.camera_seed,
         flight_config=FlightConfig.from_dict(config.flight, config.source),
         dvs=config.dvs,
@@ -361,7 +377,7 @@ def _existing(
                 and int(a.get("subsample", 0)) == RESOLUTIONS[config.resolution]
                 and str(a.get("simulator_version")) == SIMULATOR_VERSION
                 and str(a.get("camera_backend", "numba")) == backend
-                and int(a.get("scene_seed", -1)) == config.scene_seed
+                and int(a.get("scene_seed", -1)) == job.scene_seed_in(config)
                 and int(a.get("camera_seed", -1)) == config.camera_seed
                 and all(a.get(key) == value for key, value in identity.items())
             )
@@ -511,6 +527,7 @@ def _manifest(
                     "file": job.relative_path,
                     "scene": job.scene,
                     "seed": job.seed,
+                    "scene_seed": job.scene_seed_in(config),
                     "duration_s": job.duration_s,
                     "envelope": job.envelope,
                     **results[index],

@@ -97,6 +97,15 @@ def check_targets(model_name: str, split: str, row: dict[str, Any]) -> dict[str,
     return out
 
 
+def checkpoint_label(checkpoint: str, path: Path) -> str:
+    """The table's name of a checkpoint: a shipped name as given, a run's ``best.pt`` or ``last.pt``
+    by its run folder, any other file by its own name (``experiments/init/vision_2026-12-23.pt`` ->
+    ``vision_2026-12-23``), so that two files of one folder never share a row."""
+    if "/" not in checkpoint and not checkpoint.endswith(".pt"):
+        return checkpoint
+    return path.parent.name if path.name in ("best.pt", "last.pt") else path.stem
+
+
 def evaluate_all(
     checkpoints: list[str], data: Path, out: Path, threads: int | None = 1, progress: bool = True
 ) -> dict[str, Any]:
@@ -108,7 +117,9 @@ def evaluate_all(
     for checkpoint in checkpoints:  # every checkpoint checked before any evaluation
         path = resolve_checkpoint(checkpoint)
         record = read_checkpoint(path)
-        label = checkpoint if "/" not in checkpoint and not checkpoint.endswith(".pt") else path.parent.name
+        label = checkpoint_label(checkpoint, path)
+        if label in resolved:
+            raise InputError(checkpoint, None, "checkpoints with distinct labels", f"{label!r} twice")
         resolved[label] = (path, record["model"]["name"])
     document: dict[str, Any] = {"data": str(data), "estimators": {}}
     for label, (path, model_name) in resolved.items():

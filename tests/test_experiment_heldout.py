@@ -80,3 +80,16 @@ def test_a_missing_dataset_is_one_error_line(tmp_path, capsys):
     assert main(["vision", "--data", str(tmp_path / "nothing"), "--out", str(tmp_path / "o")]) == 2
     assert capsys.readouterr().err.count("\n") == 1
     assert not (tmp_path / "o").exists()
+
+
+def test_labels_name_runs_by_folder_and_other_files_by_name():
+    """A run's best.pt / last.pt is its folder; two kept files of one folder stay two rows."""
+    from pathlib import Path
+
+    from experiments.evaluate_heldout import checkpoint_label
+
+    assert checkpoint_label("vision", Path("/pkg/pretrained/vision.pt")) == "vision"
+    assert checkpoint_label("runs/a/best.pt", Path("runs/a/best.pt")) == "a"
+    assert checkpoint_label("runs/a/last.pt", Path("runs/a/last.pt")) == "a"
+    kept = [Path("experiments/init/vision_2026-12-23.pt"), Path("experiments/init/vision_snn_2026-12-23.pt")]
+    assert [checkpoint_label(str(p), p) for p in kept] == ["vision_2026-12-23", "vision_snn_2026-12-23"]

@@ -149,6 +149,62 @@ def _from_repository(path: str) -> str:
         return str(path)
 
 
+def training_lines(prov: dict[str, Any], progress: dict[str, Any]) -> list[str]:
+    """The card's lines on how the weights were trained (and from what, for a fine-tuning)."""
+    lines = [
+        f"- Trained: {progress.get('step')} optimiser steps ({progress.get('frames_seen')} frames), "
+        f"best validation loss {progress.get('best_val_loss')} at step {progress.get('best_step')}."
+    ]
+    init = prov.get("init")
+    if isinstance(init, dict):
+        lines.append(
+            f"- Started from `{init.get('checkpoint')}` (step {init.get('step')} of its "
+            f"own training, git `{str(init.get('git_revision'))[:12]}`, SHA-256 "
+            f"`{str(init.get('sha256'))[:16]}...`), not from scratch."
+        )
+    return lines
+
+
+def conversion_lines(record: dict[str, Any]) -> list[str]:
+    """For a checkpoint made by ANN-to-SNN conversion (``experiments/speck_ann_convert.py``, which
+    records ``provenance.conversion``): what was trained, how it was converted; else ``[]``.
+
+    Design choice: the converted record keeps the ANN's training config (its data section is how
+    evaluation reads frames), so the card says that its config is the ANN's and that the spiking
+    network itself took no optimiser step, rather than print "0 optimiser steps".
+    """
+    prov = record.get("provenance") or {}
+    conversion, init = prov.get("conversion"), prov.get("init")
+    if not isinstance(conversion, dict) or not isinstance(init, dict):
+        return []
+    ann = (record.get("config") or {}).get("model", {}).get("name", "the ANN")
+    floor = record["model"]["options"].get("min_v")
+    steps = (record.get("progress") or {}).get("step") or 0
+    tuned = f"then fine-tuned {steps} steps" if steps else "not fine-tuned as a spiking network"
+    return [
+        f"- Made by ANN-to-SNN conversion: `{ann}` trained for {init.get('step')} optimiser steps "
+        f"(the config below), converted by `experiments/speck_ann_convert.py` (per-layer weight "
+        f"normalisation at the {conversion.get('percentile')}th percentile of each layer's activations "
+        f"on {conversion.get('n_frames')} training frames, {conversion.get('spikes_at_percentile'):g} "
+        f"spikes per step there, membrane floor {floor}); {tuned}.",
+        f"- The ANN: `{init.get('checkpoint')}` (git `{str(init.get('git_revision'))[:12]}`, SHA-256 "
+        f"`{str(init.get('sha256'))[:16]}...`).",
+    ]
+
+
+def ann_run_dir(record: dict[str, Any]) -> Path | None:
+    """For a converted checkpoint, the ANN's run directory: its config's relative paths (the data)
+    are relative to that run, not to the folder the converted file was put in; else ``None``."""
+    prov = record.get("provenance") or {}
+    init = prov.get("init")
+    if not isinstance(prov.get("conversion"), dict) or not isinstance(init, dict):
+        return None
+    if not init.get("checkpoint"):
+        return None
+    checkpoint = Path(str(init["checkpoint"]))
+    return (checkpoint if checkpoint.is_absolute() else REPOSITORY_ROOT / checkpoint).parent
+
+
 def model_card(
     name: str,
     record: dict[str, Any],
@@ -172,17 +228,7 @@ def model_card(
         f"- Variant: `{record['model']['name']}` with options `{record['model']['options']}`, "
         f"{models.count_parameters(model):,} parameters, input frames {tuple(model.input_shape)}.",
         f'- Load: `spiking_attitude.load_checkpoint("{name}")`, or `--checkpoint {name}` on any command.',
-        f"- Trained: {progress.get('step')} optimiser steps ({progress.get('frames_seen')} frames), "
-        f"best validation loss {progress.get('best_val_loss')} at step {progress.get('best_step')}.",
-        *(
-            [
-                f"- Started from `{prov['init'].get('checkpoint')}` (step {prov['init'].get('step')} of its "
-                f"own training, git `{str(prov['init'].get('git_revision'))[:12]}`, SHA-256 "
-                f"`{str(prov['init'].get('sha256'))[:16]}...`), not from scratch."
-            ]
-            if isinstance(prov.get("init"), dict)
-            else []
-        ),
+        *(conversion_lines(record) or training_lines(prov, progress)),
         code_line(prov),
         f"- Labels: `{stats.get('labels', 'fc')}`; mean training label (rad, rad/s), the reference "
         f"predictor: {stats.get('label_mean')}.",
@@ -240,7 +286,7 @@ def model_card(
         ]
     lines += [
         "",
-        "## Config",
+        "## Config" + (" (the ANN's training)" if conversion_lines(record) else ""),
         "",
         "```yaml",
         yaml.safe_dump(config, sort_keys=False).rstrip(),
@@ -287,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
             if not label or not path:
                 raise InputError(item, "--also", "LABEL=METRICS (a label, '=', a metrics.json)")
             also[label] = read_metrics(Path(path), "--also")
-        run_dir = args.run if args.run.is_dir() else args.run.parent
+        run_dir = ann_run_dir(record) or (args.run if args.run.is_dir() else args.run.parent)
         slim = portable_record(slim_record(record, evaluation), run_dir)
         build_model(slim, source)  # the slim record must load
         args.out.mkdir(parents=True, exist_ok=True)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Reproduce the shipped pretrained estimators (spiking_attitude/pretrained/{vision,vision_snn,speck}.pt)
 # on a CPU: simulate each model's training dataset (the one its train_<name>_ship.yaml reads), train
-# it, score it on the held-out test flights (dataset_heldout_quarter.yaml: the unseen east part of the arena,
+# it (speck: train speck_ann and convert it), score it on the held-out test flights (dataset_heldout_quarter.yaml: the unseen east part of the arena,
 # office, outdoor, poster; experiments/evaluate_heldout.py) and ship the checkpoint with its model card
 # (the card's status line, which says how good it is, is written by hand: --status).
 # Run from the repository root:  bash experiments/train_shipped.sh [name ...]
@@ -28,9 +28,16 @@ for name in "${names[@]}"; do
     run="runs/${name}_ship"
     if [ -f "$run/last.pt" ]; then resume=(--resume); else resume=(); fi
     spiking-attitude train --config "experiments/configs/train_${name}_ship.yaml" --out "$run" "${resume[@]}"
-    python experiments/evaluate_heldout.py "$run/best.pt" --data data/heldout_quarter --out "$run/heldout" --no-progress
-    held="$run/heldout/${name}_ship"
-    python experiments/ship_pretrained.py "$run" --name "$name" --metrics "$held/test_arena/metrics.json" \
+    checkpoint="$run/best.pt" held="$run/heldout/${name}_ship"
+    if [ "$name" = speck ]; then  # trained as speck_ann, shipped as its conversion (train_speck_ship.yaml)
+        python experiments/speck_ann_convert.py "$run/best.pt" \
+            --data $(ls "data/${dataset}/train/"*.h5 | sort | awk 'NR % 8 == 1') \
+            --frames 48 --percentile 99.9 --spikes-at-percentile 16 --min-v 0 \
+            --surrogate periodic_exponential --out "$run/converted.pt"
+        checkpoint="$run/converted.pt" held="$run/heldout/converted"
+    fi
+    python experiments/evaluate_heldout.py "$checkpoint" --data data/heldout_quarter --out "$run/heldout" --no-progress
+    python experiments/ship_pretrained.py "$checkpoint" --name "$name" --metrics "$held/test_arena/metrics.json" \
         --also "office=$held/test_office/metrics.json" --also "outdoor=$held/test_outdoor/metrics.json" \
         --also "poster=$held/test_poster/metrics.json"
 done

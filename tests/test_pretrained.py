@@ -90,9 +90,12 @@ def test_shipped_speck_is_accepted_by_sinabs_dynapcnn_network():
     network, input_shape = to_sinabs(model, quantized=True)
     with fake_samna():
         from sinabs.backend.dynapcnn import DynapcnnNetwork
+        from sinabs.backend.dynapcnn.chips.speck2f import Speck2FConfigBuilder
 
         chip = DynapcnnNetwork(network, input_shape=input_shape, discretize=True)
-    assert len(chip.dynapcnn_layers) == 6
+        cores = Speck2FConfigBuilder.map_layers_to_cores(chip.dynapcnn_layers)
+    assert len(chip.dynapcnn_layers) == len(model.chip)  # every chip layer on the chip, none dropped
+    assert len(set(cores.values())) == len(model.chip)  # one core each
 
 
 @pytest.mark.parametrize("name", SHIPPED)
@@ -209,3 +212,23 @@ def test_shipped_speck_hybrid_chip_part_maps_and_host_part_exports(tmp_path):
         estimate, _ = host.step(spikes, host.initial_state(1))
     onnx_estimate, _ = runner.step(spikes, runner.initial_state(1))
     assert float((estimate - torch.from_numpy(onnx_estimate)).abs().max()) <= 1e-4
+
+
+def test_the_card_of_a_converted_checkpoint_says_how_it_was_made(tmp_path):
+    """A ``speck`` made by ANN-to-SNN conversion took no optimiser step as a spiking network: its card
+    names the ANN, its steps and the conversion's parameters, and calls the config the ANN's."""
+    import experiments.ship_pretrained as ship
+
+    path = REPOSITORY_ROOT / "experiments" / "init" / "speck_converted_long.pt"
+    assert ship.main([str(path), "--name", "speck", "--out", str(tmp_path)]) == 0
+    card = (tmp_path / "speck.md").read_text(encoding="utf-8")
+    assert read_checkpoint(tmp_path / "speck.pt")["provenance"]["run_dir"] == "runs/speck_study/ann_long"
+    assert "- splits: `data/recipe_cpu_30min/splits.yaml`" in card  # from the ANN's run, not experiments/init
+    made = next(line for line in card.splitlines() if line.startswith("- Made by ANN-to-SNN conversion"))
+    assert "`speck_ann` trained for 12000 optimiser steps" in made
+    assert "99.9th percentile" in made and "16 spikes per step" in made and "membrane floor 0.0" in made
+    assert "not fine-tuned" in made
+    assert "## Config (the ANN's training)" in card and "- Trained:" not in card
+    trained = read_checkpoint("vision")  # an ordinary training run keeps its line
+    assert ship.conversion_lines(trained) == []
+    assert ship.training_lines(trained["provenance"], trained["progress"])[0].startswith("- Trained:")

@@ -1,48 +1,18 @@
-# The shipped pretrained estimator `speck` (spiking_attitude/pretrained/speck.pt), trained in well under
-# an hour on one core of a 2-core CPU shared with other jobs:
-#   spiking-attitude simulate-dataset --config experiments/configs/dataset_ship_cpu.yaml --out data/ship_cpu --workers 2
+# The shipped pretrained estimator `speck` (spiking_attitude/pretrained/speck.pt, 2026-12-23) is made by
+# ANN-to-SNN conversion, not trained as a spiking network (docs/speck.md, *ANN-to-SNN conversion*):
+# this config trains `speck_ann` (speck's graph with ReLU, sum pooling and a batch norm after every
+# convolution, no biases, the host reading c4's counts), and experiments/speck_ann_convert.py turns its
+# best validation checkpoint into `speck` (per-layer weight normalisation at the 99.9th percentile,
+# 16 spikes per step there, membrane floor 0; the batch norms folded into weights and a bias). It is
+# speck_study/ann_long.yaml: the CPU recipe (recipes/cpu.yaml) for 12000 steps on the 30-minute
+# west-arena pool (dataset_recipe_cpu_30min.yaml), quarter resolution, one torch thread, 46 CPU-minutes
+# on an AMD EPYC (float32). experiments/train_shipped.sh speck runs the whole pipeline:
+#   spiking-attitude simulate-dataset --config experiments/configs/dataset_recipe_cpu_30min.yaml --out data/recipe_cpu_30min --workers 2
 #   spiking-attitude train --config experiments/configs/train_speck_ship.yaml --out runs/speck_ship
-#   spiking-attitude evaluate --checkpoint runs/speck_ship/best.pt --data data/ship_cpu/test/*.h5 --out runs/speck_ship/eval
-#   python experiments/ship_pretrained.py runs/speck_ship --name speck --metrics runs/speck_ship/eval/metrics.json
-# (data paths are relative to this file: data/ship_cpu at the repository root).
-#
-# The paper's recipe (slices of 100 frames, truncated BPTT on windows of 10 frames, MSE with weight 10
-# on attitude, flips) with three deviations for the CPU budget, all ours: quarter resolution (160x120,
-# the whole field of view) instead of half, a learning rate of 1e-3 instead of 1e-4, and a training
-# run of minutes instead of hours. A few hours: train_speck_cpu.yaml; the paper's scale: train_speck_paper.yaml.
-model:
-  name: speck
-  options:
-    resolution: quarter
-    crop: null
-    channels: [16, 32, 64, 64, 32]
-    readout_neurons: 16
-    threshold: 1.0
-    min_v: -4.0
-    bias: true
-    readout_filter: true
-data:
-  splits: ../../data/ship_cpu/splits.yaml
-  window_us: 5000
-  labels: fc
-  slice_frames: 100
-  window_frames: 10
-  flip_polarity: 0.5
-  flip_left_right: 0.5
-  flip_up_down: 0.5
-optim:
-  lr: 1.0e-3
-  batch_size: 8
-  max_steps: 1200
-  attitude_weight: 10.0
-  rate_weight: 1.0
-  grad_clip_norm: 10.0
-validation:
-  every_steps: 200
-run:
-  seed: 0
-  device: cpu
-  threads: 1
-  num_workers: 0
-  log_every: 20
-  checkpoint_every: 100
+#   python experiments/speck_ann_convert.py runs/speck_ship/best.pt --data <every 8th training flight> \
+#       --frames 48 --percentile 99.9 --spikes-at-percentile 16 --min-v 0 --surrogate periodic_exponential \
+#       --out runs/speck_ship/converted.pt
+#   python experiments/evaluate_heldout.py runs/speck_ship/converted.pt --data data/heldout_quarter --out runs/speck_ship/heldout
+# The `speck` shipped before (trained directly as a spiking network at lr 1e-3, at the mean label) is
+# in the git history of this file and of spiking_attitude/pretrained/speck.pt (before the evening of 2026-12-23).
+extends: speck_study/ann_long.yaml

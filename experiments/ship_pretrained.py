@@ -127,6 +127,7 @@ def slim_record(record: dict[str, Any], evaluation: dict[str, Any] | None) -> di
         "data": record.get("data"),
         "provenance": record.get("provenance"),
         "metrics": metrics,
+        **({"deployment": record["deployment"]} if record.get("deployment") else {}),
     }
 
 
@@ -163,6 +164,18 @@ def training_lines(prov: dict[str, Any], progress: dict[str, Any]) -> list[str]:
             f"`{str(init.get('sha256'))[:16]}...`), not from scratch."
         )
     return lines
+
+
+def deployment_lines(record: dict[str, Any]) -> list[str]:
+    """The card's line on the recorded chip settings (``deployment.speck``), if any."""
+    ticks = ((record.get("deployment") or {}).get("speck") or {}).get("bias_ticks")
+    if ticks is None:
+        return []
+    return [
+        f"- On Speck: biases added {ticks} times a 5 ms frame (slow clock {200 * ticks} Hz); "
+        "`export speck` uses this unless `--bias-ticks` says otherwise (docs/speck.md, *Accuracy "
+        "after quantization*)."
+    ]
 
 
 def conversion_lines(record: dict[str, Any]) -> list[str]:
@@ -230,6 +243,7 @@ def model_card(
         f'- Load: `spiking_attitude.load_checkpoint("{name}")`, or `--checkpoint {name}` on any command.',
         *(conversion_lines(record) or training_lines(prov, progress)),
         code_line(prov),
+        *deployment_lines(record),
         f"- Labels: `{stats.get('labels', 'fc')}`; mean training label (rad, rad/s), the reference "
         f"predictor: {stats.get('label_mean')}.",
         "",
@@ -321,6 +335,14 @@ def main(argv: list[str] | None = None) -> int:
         help="metrics.json of another test set (e.g. office=EVAL/metrics.json), shown in the card",
     )
     parser.add_argument("--status", help="a sentence on how good the estimator is, shown first in the card")
+    parser.add_argument(
+        "--speck-bias-ticks",
+        type=int,
+        default=None,
+        metavar="N",
+        help="record the chip's leak-clock ticks per 5 ms frame that `export speck` uses for this "
+        "estimator (chosen on validation flights with experiments/speck_quantization.py)",
+    )
     parser.add_argument("--out", type=Path, default=PRETRAINED_DIR, help="folder (default: the package's)")
     args = parser.parse_args(argv)
     try:
@@ -334,6 +356,10 @@ def main(argv: list[str] | None = None) -> int:
                 raise InputError(item, "--also", "LABEL=METRICS (a label, '=', a metrics.json)")
             also[label] = read_metrics(Path(path), "--also")
         run_dir = ann_run_dir(record) or (args.run if args.run.is_dir() else args.run.parent)
+        if args.speck_bias_ticks is not None:
+            if args.speck_bias_ticks < 1:
+                raise InputError(None, "--speck-bias-ticks", "a positive integer", str(args.speck_bias_ticks))
+            record = {**record, "deployment": {"speck": {"bias_ticks": args.speck_bias_ticks}}}
         slim = portable_record(slim_record(record, evaluation), run_dir)
         build_model(slim, source)  # the slim record must load
         args.out.mkdir(parents=True, exist_ok=True)

@@ -31,7 +31,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from deployment.speck.quantize import integer_model
+from deployment.speck.extract import extract
+from deployment.speck.quantize import integer_model, parse_bias_ticks, recorded_bias_ticks, resolve_bias_ticks
 from experiments.evaluate_heldout import held_out_sets
 from spiking_attitude.analysis.activity import ActivityRecorder
 from spiking_attitude.errors import InputError
@@ -63,11 +64,19 @@ def run_file(model, evaluation: EvaluationData, path: Path, max_frames: int | No
     return np.concatenate(out) * RAD_TO_DEG, target, neurons, synops
 
 
-def measure(record: dict, splits: dict[str, list[Path]], max_frames: int | None) -> dict[str, Any]:
+def measure(
+    record: dict, splits: dict[str, list[Path]], max_frames: int | None, bias_ticks: int | str = 1
+) -> dict[str, Any]:
     model = build_model(record).eval()
-    candidates = {"float": model, "quantized": integer_model(model).eval()}
+    ticks = resolve_bias_ticks(extract(model), bias_ticks)
+    candidates = {"float": model, "quantized": integer_model(model, ticks).eval()}
     mean_deg = np.asarray(record["data"]["label_mean"], dtype=np.float64) * RAD_TO_DEG
-    result: dict[str, Any] = {"checkpoint": record["_path"], "model": record["model"], "splits": {}}
+    result: dict[str, Any] = {
+        "checkpoint": record["_path"],
+        "model": record["model"],
+        "bias_ticks": ticks,
+        "splits": {},
+    }
     for split, files in splits.items():
         evaluation = EvaluationData.from_checkpoint(record, files)
         block: dict[str, Any] = {"files": [str(f) for f in files]}
@@ -122,6 +131,9 @@ def markdown(result: dict[str, Any]) -> str:
         "",
         f"Checkpoint: {result['checkpoint']}",
         "",
+        f"Bias ticks per 5 ms frame (the chip's leak clock at {200 * result['bias_ticks']} Hz): "
+        f"{result['bias_ticks']}",
+        "",
         "| split | frames | float att RMSE deg (ratio) | int8 att RMSE deg (ratio) "
         "| float rate RMSE deg/s (ratio) | int8 rate RMSE deg/s (ratio) | largest firing difference |",
         "|---|---|---|---|---|---|---|",
@@ -164,6 +176,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--max-frames", type=int, default=None, help="frames per flight (default: all)")
     parser.add_argument("--splits", nargs="+", default=None, help="only these splits")
+    parser.add_argument(
+        "--bias-ticks",
+        default=None,
+        help="ticks of the chip's leak clock per 5 ms frame (a positive integer, or auto: the smallest "
+        "power of two at which no bias binds a layer's scale); default: the checkpoint's recorded "
+        "choice (deployment.speck.bias_ticks), else 1 (sinabs' discretize), as export speck",
+    )
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     try:
@@ -174,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
             raise InputError(
                 args.data / "splits.yaml", None, "at least one split of files", repr(list(listed))
             )
-        result = measure(record, splits, args.max_frames)
+        ticks = recorded_bias_ticks(record) if args.bias_ticks is None else parse_bias_ticks(args.bias_ticks)
+        result = measure(record, splits, args.max_frames, ticks)
     except InputError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -177,3 +177,46 @@ def test_export_speck_of_speck_hybrid_writes_the_chip_part_only(tmp_path, capsys
     assert config["cnn_layers"][-1]["monitor_enable"] and config["readout"]["neurons"] == [64 * 16 * 16]
     metrics = json.loads((out / "quantization_metrics.json").read_text())
     assert metrics["n_frames"] == 30 and {"float", "quantized"} <= set(metrics)
+
+
+def test_export_speck_takes_the_bias_ticks_from_the_option_or_else_the_checkpoint(tmp_path, capsys):
+    """``--bias-ticks N`` sets the chip's leak clock to N ticks a frame and stores per-tick biases;
+    without it the checkpoint's recorded choice (``deployment.speck.bias_ticks``) is used; a bad
+    value is one line naming the option, before anything is written."""
+    from spiking_attitude.train.checkpoint import atomic_torch_save
+
+    torch.manual_seed(0)
+    model = models.build("speck", resolution="quarter", min_v=0.0)
+    with torch.no_grad():
+        for layer in model.chip:
+            layer.conv.bias.uniform_(-0.5, 0.5)
+    checkpoint = tmp_path / "speck.pt"
+    save_checkpoint(checkpoint, model, config={"data": {"resolution": "quarter"}})
+    out = tmp_path / "four"
+    assert (
+        main(["export", "speck", "--checkpoint", str(checkpoint), "--out", str(out), "--bias-ticks", "4"])
+        == 0
+    )
+    assert "bias ticks per frame 4" in capsys.readouterr().out
+    config = json.loads((out / "speck_config.json").read_text())
+    assert config["clock"]["bias_ticks_per_frame"] == 4
+    assert config["clock"]["slow_clk_frequency_hz"] == 800
+    assert config["clock"]["leak_clock_period_s"] == pytest.approx(0.00125)
+    layer = model.chip[1]
+    q = quantize_layer("c1", layer.conv.weight, layer.conv.bias, 1.0, 0.0, bias_ticks=4)
+    assert config["cnn_layers"][1]["biases"] == q.bias.tolist()
+    assert {row["bias_ticks"] for row in config["quantization"]} == {4}
+
+    record = read_checkpoint(checkpoint)
+    record.pop("_path")
+    record["deployment"] = {"speck": {"bias_ticks": 8}}
+    atomic_torch_save(record, checkpoint)
+    assert main(["export", "speck", "--checkpoint", str(checkpoint), "--out", str(tmp_path / "rec")]) == 0
+    assert (
+        json.loads((tmp_path / "rec" / "speck_config.json").read_text())["clock"]["bias_ticks_per_frame"] == 8
+    )
+
+    args = ["export", "speck", "--checkpoint", str(checkpoint), "--out", str(tmp_path / "bad")]
+    assert main([*args, "--bias-ticks", "0"]) == 2
+    assert "--bias-ticks" in capsys.readouterr().err
+    assert not (tmp_path / "bad" / "speck_config.json").exists()

@@ -11,8 +11,11 @@ from deployment.speck.extract import extract
 from deployment.speck.graph import ChipGraph, ChipLayer, NeuronInfo
 from deployment.speck.quantize import (
     QuantizationError,
+    bias_ticks_for,
+    bias_ticks_needed,
     check_not_all_zero,
     disable_fake_quantization,
+    discretization_scale,
     enable_fake_quantization,
     integer_model,
     layer_scale,
@@ -114,3 +117,74 @@ def test_fake_quantization_rounds_forward_and_passes_gradients_straight_through(
         )
         assert torch.allclose(w * q.scale, q.weight.float(), atol=1e-3)  # baked values sit on the grid
     assert set(model.state_dict()) == set(models.build("speck", resolution="quarter").state_dict())
+
+
+def _biased_layer(weight_max: float, bias_max: float, name: str = "net.b") -> ChipLayer:
+    generator = torch.Generator().manual_seed(3)
+    weight = (torch.rand(8, 4, 3, 3, generator=generator) * 2 - 1) * weight_max
+    bias = torch.linspace(-bias_max, bias_max, 8)
+    return ChipLayer(
+        name=name,
+        in_shape=(4, 8, 8),
+        out_channels=8,
+        kernel=(3, 3),
+        padding=(1, 1),
+        weight=weight,
+        bias=bias,
+        neuron=NeuronInfo(kind="if", threshold=1.0, min_v_mem=0.0),
+    )
+
+
+def test_bias_ticks_let_the_weights_set_the_scale_when_the_bias_is_large():
+    """A folded batch norm's bias 50x the largest weight: with one tick a frame the bias sets the
+    scale and the weights keep seven levels; with enough ticks the weights set it again, and the
+    per-tick integers added N times give the bias to within N/2 units."""
+    layer = _biased_layer(weight_max=0.1, bias_max=5.0)
+    one = quantize_layer("b", layer.weight, layer.bias, 1.0, 0.0)
+    assert one.scale == pytest.approx(127 / 5.0, rel=1e-6)
+    assert int(one.weight.abs().max()) <= 3  # seven weight levels left of 255
+    ticks = bias_ticks_needed(layer.weight, layer.bias, 1.0, 0.0)
+    assert ticks == 64  # 5 / 32 > 0.1 >= 5 / 64: the smallest power of two that no longer binds
+    many = quantize_layer("b", layer.weight, layer.bias, 1.0, 0.0, bias_ticks=ticks)
+    assert many.scale == discretization_scale(layer.weight, 8)  # the weights' own scale
+    assert many.zero_share < 0.01 and int(many.bias.abs().max()) <= 127
+    error = (many.bias_per_step.float() - layer.bias * many.scale).abs().max()
+    assert float(error) <= ticks / 2
+    # One clock for the chip: the graph takes the largest need of its layers.
+    small = _biased_layer(weight_max=0.5, bias_max=0.1, name="net.small")
+    assert bias_ticks_needed(small.weight, small.bias, 1.0, 0.0) == 1
+    graph = ChipGraph((4, 8, 8), [small, layer])
+    assert bias_ticks_for(graph) == 64
+    quantized = quantize_graph(graph, "auto")
+    assert quantized.bias_ticks == 64 and {q.bias_ticks for q in quantized.layers} == {64}
+    assert quantization_report(quantized)[1]["bias_ticks"] == 64
+    with pytest.raises(ValueError, match="bias_ticks"):
+        quantize_graph(graph, 0)
+
+
+def test_integer_model_adds_the_ticks_of_a_frame_at_each_step():
+    """The integer twin's per-step bias is N ticks of the stored per-tick integers, at the scale the
+    weights set once the ticks free it; its estimates then differ from the float network's by the
+    rounding only."""
+    torch.manual_seed(0)
+    model = models.build("speck", resolution="quarter", min_v=0.0, readout_layer="c4", bias=True)
+    with torch.no_grad():
+        for layer in model.chip:
+            layer.conv.weight.mul_(0.05)  # small weights, biases near the threshold (a folded norm)
+            layer.conv.bias.uniform_(-1.0, 1.0)
+    graph = extract(model)
+    ticks = bias_ticks_for(graph)
+    assert ticks > 1
+    quantized = quantize_graph(graph, ticks)
+    integer = integer_model(model, ticks)
+    for layer, q in zip(integer.chip, quantized.layers):
+        assert torch.equal(layer.conv.weight.detach(), q.weight.float())
+        assert torch.equal(layer.conv.bias.detach(), (q.bias * ticks).float())
+        assert float(layer.neuron.threshold.detach()) == q.threshold
+    assert torch.equal(integer_model(model, "auto").chip[2].conv.bias, integer.chip[2].conv.bias)
+    one = integer_model(model, 1)
+    assert not torch.equal(one.chip[2].conv.weight, integer.chip[2].conv.weight)
+    frames = torch.poisson(torch.full((10, 1, *model.input_shape), 0.2))
+    with torch.no_grad():
+        estimates = integer(frames, integer.initial_state(1))[0]
+    assert torch.isfinite(estimates).all()

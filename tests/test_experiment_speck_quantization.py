@@ -43,6 +43,13 @@ def test_float_and_integer_figures_and_the_largest_firing_difference(tmp_path, c
     assert block["largest_firing_difference"]["layer"] == max(differences, key=differences.get)
     assert block["layers"]["chip.e0.neuron"]["float_spikes_per_neuron_step"] > 0
     assert "| test_arena | 100 |" in (out / "quantization.md").read_text()
+    assert result["bias_ticks"] == 1  # nothing recorded in the checkpoint: sinabs' one tick a frame
+    ticked = tmp_path / "ticked"
+    assert main([str(checkpoint), "--data", str(data), "--out", str(ticked), "--bias-ticks", "4"]) == 0
+    assert json.loads((ticked / "quantization.json").read_text())["bias_ticks"] == 4
+    assert "leak clock at 800 Hz" in (ticked / "quantization.md").read_text()
+    assert main([str(checkpoint), "--data", str(data), "--out", str(ticked), "--bias-ticks", "x"]) == 2
+    assert "--bias-ticks" in capsys.readouterr().err
 
 
 def test_missing_splits_file_is_one_clear_error(tmp_path, capsys):

@@ -220,9 +220,12 @@ def test_the_card_of_a_converted_checkpoint_says_how_it_was_made(tmp_path):
     import experiments.ship_pretrained as ship
 
     path = REPOSITORY_ROOT / "experiments" / "init" / "speck_converted_long.pt"
-    assert ship.main([str(path), "--name", "speck", "--out", str(tmp_path)]) == 0
+    assert ship.main([str(path), "--name", "speck", "--out", str(tmp_path), "--speck-bias-ticks", "16"]) == 0
     card = (tmp_path / "speck.md").read_text(encoding="utf-8")
-    assert read_checkpoint(tmp_path / "speck.pt")["provenance"]["run_dir"] == "runs/speck_study/ann_long"
+    shipped = read_checkpoint(tmp_path / "speck.pt")
+    assert shipped["provenance"]["run_dir"] == "runs/speck_study/ann_long"
+    assert shipped["deployment"] == {"speck": {"bias_ticks": 16}}  # what export speck then uses
+    assert "- On Speck: biases added 16 times a 5 ms frame (slow clock 3200 Hz)" in card
     assert "- splits: `data/recipe_cpu_30min/splits.yaml`" in card  # from the ANN's run, not experiments/init
     made = next(line for line in card.splitlines() if line.startswith("- Made by ANN-to-SNN conversion"))
     assert "`speck_ann` trained for 12000 optimiser steps" in made

@@ -25,7 +25,9 @@ suite compares the two field by field), plus what the host needs:
     every membrane starts at zero), ``destinations`` (``layer`` = destination core, ``enable``,
     ``pooling``), and ``scale`` (float units x scale = integers) and ``memory`` (words used).
 ``clock``
-    the biases are added once per tick of the leak clock; its period must be the 5 ms frame period.
+    the biases are added once per tick of the chip's slow (leak) clock: ``bias_ticks_per_frame`` ticks
+    per 5 ms frame, ``leak_clock_period_s`` = 5 ms / that, ``slow_clk_frequency_hz`` = 200 x that
+    (sinabs' ``DynapcnnNetwork.to(..., slow_clk_frequency=...)``; see ``deployment.speck.quantize``).
 ``readout``
     the exit cores whose spikes are monitored, the number of readout neurons, and the host decoder
     (filter decays and the linear map to roll, pitch [rad], roll rate, pitch rate [rad/s]).
@@ -158,8 +160,11 @@ def chip_config(
         "dvs_layer": {"pass_sensor_events": False},
         "cnn_layers": layers,
         "clock": {
-            "leak_clock_period_s": FRAME_PERIOD_S,
-            "note": "biases are added once per leak clock tick; set it to the frame period",
+            "bias_ticks_per_frame": quantized.bias_ticks,
+            "leak_clock_period_s": FRAME_PERIOD_S / quantized.bias_ticks,
+            "slow_clk_frequency_hz": round(quantized.bias_ticks / FRAME_PERIOD_S),
+            "note": "biases are added once per slow (leak) clock tick: set the slow clock to "
+            "slow_clk_frequency_hz (sinabs DynapcnnNetwork.to(..., slow_clk_frequency=...))",
         },
         "readout": {
             "cores": [cores[i] for i in exits],
@@ -174,7 +179,9 @@ def chip_config(
     return config
 
 
-def samna_configuration(model: nn.Module, cores: list[int], device: str = "speck2fdevkit"):
+def samna_configuration(
+    model: nn.Module, cores: list[int], device: str = "speck2fdevkit", bias_ticks: int | str = 1
+):
     """samna's configuration object for ``model`` with our core assignment (real samna only).
 
     Raises ``ImportError`` (from :func:`deployment.speck.samna_support.import_dynapcnn`) when the real
@@ -184,6 +191,6 @@ def samna_configuration(model: nn.Module, cores: list[int], device: str = "speck
     from deployment.speck.sinabs_bridge import to_sinabs
 
     dynapcnn = import_dynapcnn()
-    network, input_shape = to_sinabs(model, quantized=True)
+    network, input_shape = to_sinabs(model, quantized=True, bias_ticks=bias_ticks)
     chip = dynapcnn.DynapcnnNetwork(network, input_shape=input_shape, discretize=True)
     return chip.make_config(layer2core_map=dict(enumerate(cores)), device=device)

@@ -37,22 +37,28 @@ class SpeckExport:
     cores: list[int]
     memory_table: str
     samna_validated: bool
+    bias_ticks: int = 1
 
 
 def export_speck(
-    model: nn.Module, out_dir: str | os.PathLike[str], provenance: dict | None = None
+    model: nn.Module,
+    out_dir: str | os.PathLike[str],
+    provenance: dict | None = None,
+    bias_ticks: int | str = 1,
 ) -> SpeckExport:
-    """Check ``model`` against the chip, map and quantize it, write the configuration into ``out_dir``."""
+    """Check ``model`` against the chip, map and quantize it, write the configuration into ``out_dir``.
+
+    ``bias_ticks``: ticks of the chip's leak clock per 5 ms frame (``deployment.speck.quantize``)."""
     graph = extract(model)
     violations = check(graph)
     if violations:
         raise SpeckIncompatible(violations)
     cores = assign_cores([layer.memory for layer in graph.layers])
-    quantized = quantize_graph(graph)
+    quantized = quantize_graph(graph, bias_ticks)
     check_not_all_zero(quantized)
     samna_validated = False
     if samna_status() == "real":
-        samna_configuration(model, cores)  # raises if samna rejects it
+        samna_configuration(model, cores, bias_ticks=quantized.bias_ticks)  # raises if samna rejects it
         samna_validated = True
     extra = {
         "model": model.spec.to_dict() if hasattr(model, "spec") else None,
@@ -66,4 +72,4 @@ def export_speck(
     report_path = out / "memory_report.txt"
     with atomic_path(report_path) as tmp:
         tmp.write_text(table + "\n", encoding="utf-8")
-    return SpeckExport(config_path, report_path, cores, table, samna_validated)
+    return SpeckExport(config_path, report_path, cores, table, samna_validated, quantized.bias_ticks)

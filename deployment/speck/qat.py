@@ -121,10 +121,12 @@ def quantization_metrics(
     return results
 
 
-def before_after(model: nn.Module, qat_model: nn.Module | None = None) -> dict[str, nn.Module]:
+def before_after(
+    model: nn.Module, qat_model: nn.Module | None = None, bias_ticks: int | str = 1
+) -> dict[str, nn.Module]:
     """The candidates compared: float, chip integers, and (after QAT) the fine-tuned chip integers."""
-    candidates = {"float": model, "quantized": integer_model(model)}
+    candidates = {"float": model, "quantized": integer_model(model, bias_ticks)}
     if qat_model is not None:
         candidates["qat_float"] = qat_model
-        candidates["qat_quantized"] = integer_model(qat_model)
+        candidates["qat_quantized"] = integer_model(qat_model, bias_ticks)
     return candidates

@@ -17,6 +17,20 @@ units, which is what the chip does without a configured bound; the bridge to sin
 floor back as ``min_v_mem = -2^15 / s``. :func:`check_not_all_zero` names any layer whose weights all
 round to zero.
 
+Bias ticks. The chip adds a bias once per tick of its slow (leak) clock, not once per input frame
+(sinabs' ``DynapcnnNetwork.to(..., slow_clk_frequency=HZ)`` sets that clock's rate). With one tick
+per 5 ms frame the bias shares the weights' 8 bits at the same scale, and a layer whose biases are
+much larger than its weights (the folded batch norms of a converted network: biases up to 90x the
+largest weight) gets its scale from the bias, rounding most weights to 0 or +-1. With ``N`` ticks per
+frame each tick adds ``bias / N``, so the bias stops binding the scale once ``N`` is large enough:
+``s = min(scale(weights, 8), scale(bias / N, 8), scale((min_v, threshold), 16))``, the chip stores
+``round(s * bias / N)`` and adds it ``N`` times a frame. :func:`bias_ticks_for` picks the smallest
+power of two at which no layer's bias binds (one ``N`` for the chip: the clock is shared), up to
+``MAX_BIAS_TICKS``; ``bias_ticks=1`` (the default of the functions here) is sinabs' ``discretize``.
+The integer model adds ``N`` ticks' worth at each step, as sinabs' time-stepped simulation adds one
+bias per step; on the chip the ticks are spread over the frame, between the input events (the same
+"order of events inside a step" approximation as for the inputs themselves).
+
 Quantization-aware fine-tuning: :func:`enable_fake_quantization` makes every ConvIF's weight, bias and
 threshold pass through ``round(x * s) / s`` in the forward pass with a straight-through gradient
 (``d round(x) / dx = 1``), with ``s`` recomputed from the current parameters at every step and treated
@@ -34,10 +48,16 @@ import torch
 from torch import Tensor, nn
 from torch.nn.utils import parametrize
 
+from deployment.speck.extract import extract
 from deployment.speck.graph import ChipGraph
 from deployment.speck.hardware import STATE_BITS, WEIGHT_BITS
+from spiking_attitude.errors import InputError
 
 STATE_FLOOR = -(2 ** (STATE_BITS - 1))
+MAX_BIAS_TICKS = 256
+"""Largest number of bias ticks per 5 ms frame :func:`bias_ticks_for` picks (a 51.2 kHz slow clock).
+Our bound, not the chip's: the slow clock's permitted range is not published in the sources we
+checked (sinabs passes an integer rate in Hz to samna's ``set_slow_clk_rate``)."""
 
 
 class QuantizationError(ValueError):
@@ -57,13 +77,47 @@ def discretization_scale(values: Tensor, bits: int) -> float:
     return float(abs(low / v_min))
 
 
-def layer_scale(weight: Tensor, bias: Tensor | None, threshold: float, min_v: float | None) -> float:
-    """One scale for a layer's weights, bias, threshold and lower bound (see the module docstring)."""
-    thresholds = torch.tensor([threshold] if min_v is None else [min_v, threshold], dtype=torch.float32)
-    scales = [discretization_scale(weight, WEIGHT_BITS), discretization_scale(thresholds, STATE_BITS)]
+def layer_scale(
+    weight: Tensor, bias: Tensor | None, threshold: float, min_v: float | None, bias_ticks: int = 1
+) -> float:
+    """One scale for a layer's weights, bias per tick, threshold and lower bound (module docstring)."""
+    scales = [discretization_scale(weight, WEIGHT_BITS), _state_scale(threshold, min_v)]
     if bias is not None:
-        scales.append(discretization_scale(bias, WEIGHT_BITS))
+        scales.append(discretization_scale(_per_tick(bias, bias_ticks), WEIGHT_BITS))
     return min(scales)
+
+
+def _state_scale(threshold: float, min_v: float | None) -> float:
+    thresholds = torch.tensor([threshold] if min_v is None else [min_v, threshold], dtype=torch.float32)
+    return discretization_scale(thresholds, STATE_BITS)
+
+
+def _per_tick(bias: Tensor, bias_ticks: int) -> Tensor:
+    if isinstance(bias_ticks, bool) or not isinstance(bias_ticks, int) or bias_ticks < 1:
+        raise ValueError(f"bias_ticks: expected a positive integer, got {bias_ticks!r}")
+    bias = bias.detach().to(torch.float32)
+    return bias if bias_ticks == 1 else bias / bias_ticks
+
+
+def bias_ticks_needed(weight: Tensor, bias: Tensor | None, threshold: float, min_v: float | None) -> int:
+    """The smallest power of two ``N`` at which this layer's bias no longer binds its scale."""
+    if bias is None or not bool(bias.detach().any()):
+        return 1
+    other = min(discretization_scale(weight, WEIGHT_BITS), _state_scale(threshold, min_v))
+    ticks = 1
+    while discretization_scale(_per_tick(bias, ticks), WEIGHT_BITS) < other and ticks < MAX_BIAS_TICKS:
+        ticks *= 2
+    return ticks
+
+
+def bias_ticks_for(graph: ChipGraph) -> int:
+    """One number of bias ticks per frame for the whole chip: the largest any layer needs."""
+    needed = [
+        bias_ticks_needed(layer.weight, layer.bias, layer.neuron.threshold, layer.neuron.min_v_mem)
+        for layer in graph.layers
+        if layer.neuron is not None and layer.weight is not None
+    ]
+    return max(needed, default=1)
 
 
 @dataclass(frozen=True)
@@ -75,10 +129,17 @@ class QuantizedLayer:
     weight: Tensor
     """int32 tensor (out, in, kh, kw) with values in [-128, 127]."""
     bias: Tensor | None
+    """int32 per-channel bias added at each tick of the leak clock (``bias_ticks`` ticks a frame)."""
     threshold: int
     min_v_mem: int
     min_v_from_floor: bool
     """True when the float layer had no lower bound and the chip's 16-bit floor is used."""
+    bias_ticks: int = 1
+
+    @property
+    def bias_per_step(self) -> Tensor | None:
+        """What the bias adds over one 5 ms frame, in integer units."""
+        return None if self.bias is None else self.bias * self.bias_ticks
 
     @property
     def zero_share(self) -> float:
@@ -90,6 +151,8 @@ class QuantizedLayer:
 class QuantizedGraph:
     graph: ChipGraph
     layers: list[QuantizedLayer]
+    bias_ticks: int = 1
+    """Ticks of the chip's leak clock per 5 ms frame (one clock for every layer)."""
 
 
 def _round(values: Tensor, scale: float) -> Tensor:
@@ -98,34 +161,73 @@ def _round(values: Tensor, scale: float) -> Tensor:
 
 
 def quantize_layer(
-    name: str, weight: Tensor, bias: Tensor | None, threshold: float, min_v: float | None
+    name: str,
+    weight: Tensor,
+    bias: Tensor | None,
+    threshold: float,
+    min_v: float | None,
+    bias_ticks: int = 1,
 ) -> QuantizedLayer:
-    scale = layer_scale(weight, bias, threshold, min_v)
+    scale = layer_scale(weight, bias, threshold, min_v, bias_ticks)
     if not math.isfinite(scale):
         raise QuantizationError(f"layer {name}: weights, bias and threshold are all zero")
     return QuantizedLayer(
         name=name,
         scale=scale,
         weight=_round(weight, scale),
-        bias=None if bias is None else _round(bias, scale),
+        bias=None if bias is None else _round(_per_tick(bias, bias_ticks), scale),
         threshold=int(_round(torch.tensor(threshold), scale)),
         min_v_mem=STATE_FLOOR if min_v is None else int(_round(torch.tensor(min_v), scale)),
         min_v_from_floor=min_v is None,
+        bias_ticks=bias_ticks,
     )
 
 
-def quantize_graph(graph: ChipGraph) -> QuantizedGraph:
-    """The integers of every layer of a (checked) chip graph."""
-    layers = []
+def resolve_bias_ticks(graph: ChipGraph, bias_ticks: int | str) -> int:
+    """``"auto"`` -> :func:`bias_ticks_for`; a positive integer as given."""
+    if bias_ticks == "auto":
+        return bias_ticks_for(graph)
+    if isinstance(bias_ticks, bool) or not isinstance(bias_ticks, int) or bias_ticks < 1:
+        raise ValueError(f"bias_ticks: expected a positive integer or 'auto', got {bias_ticks!r}")
+    return bias_ticks
+
+
+def parse_bias_ticks(text: str, option: str = "--bias-ticks") -> int | str:
+    """A command line's bias-ticks value: ``"auto"`` or a positive integer, else one clear error."""
+    if text == "auto":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise InputError(None, option, "a positive integer (ticks per 5 ms frame) or auto", text)
+    return value
+
+
+def recorded_bias_ticks(record: dict) -> int:
+    """The bias ticks a checkpoint records for the chip (``deployment.speck.bias_ticks``), else 1."""
+    value = ((record.get("deployment") or {}).get("speck") or {}).get("bias_ticks", 1)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InputError(
+            record.get("_path"), "deployment.speck.bias_ticks", "a positive integer", repr(value)
+        )
+    return value
+
+
+def quantize_graph(graph: ChipGraph, bias_ticks: int | str = 1) -> QuantizedGraph:
+    """The integers of every layer of a (checked) chip graph, ``bias_ticks`` leak-clock ticks a frame."""
     for layer in graph.layers:
         if layer.neuron is None or layer.weight is None:
             raise QuantizationError(f"layer {layer.name}: no spiking neuron or no weights to quantize")
-        layers.append(
-            quantize_layer(
-                layer.name, layer.weight, layer.bias, layer.neuron.threshold, layer.neuron.min_v_mem
-            )
+    ticks = resolve_bias_ticks(graph, bias_ticks)
+    layers = [
+        quantize_layer(
+            layer.name, layer.weight, layer.bias, layer.neuron.threshold, layer.neuron.min_v_mem, ticks
         )
-    return QuantizedGraph(graph, layers)
+        for layer in graph.layers
+    ]
+    return QuantizedGraph(graph, layers, ticks)
 
 
 def check_not_all_zero(quantized: QuantizedGraph) -> None:
@@ -152,6 +254,7 @@ def quantization_report(quantized: QuantizedGraph) -> list[dict]:
                 "weight_zero_share": q.zero_share,
                 "bias_min": None if q.bias is None else int(q.bias.min()),
                 "bias_max": None if q.bias is None else int(q.bias.max()),
+                "bias_ticks": q.bias_ticks,
             }
         )
     return rows
@@ -169,23 +272,27 @@ def _conv_if_layers(model: nn.Module) -> list[tuple[str, nn.Module]]:
     ]
 
 
-def integer_model(model: nn.Module) -> nn.Module:
+def integer_model(model: nn.Module, bias_ticks: int | str = 1) -> nn.Module:
     """A copy of ``model`` whose chip layers compute in the chip's integers.
 
     Weights, biases, thresholds and lower bounds are replaced by their quantized integers (kept as
     float tensors: every membrane potential is then an exact integer below 2^24), so the spikes are
-    those of the chip up to the order of events inside a step. The host parts are unchanged: they
-    see the same spike counts.
+    those of the chip up to the order of events inside a step. The bias of a step is ``bias_ticks``
+    ticks' worth (``"auto"``: :func:`bias_ticks_for` of the model's chip graph). The host parts are
+    unchanged: they see the same spike counts.
     """
+    if bias_ticks == "auto":
+        bias_ticks = bias_ticks_for(extract(model))
     integer = copy.deepcopy(model)
     disable_fake_quantization(integer)
     for name, layer in _conv_if_layers(integer):
         threshold = float(torch.as_tensor(layer.neuron.threshold).detach().max())
-        q = quantize_layer(name, layer.conv.weight, layer.conv.bias, threshold, layer.neuron.config.min_v)
+        min_v = layer.neuron.config.min_v
+        q = quantize_layer(name, layer.conv.weight, layer.conv.bias, threshold, min_v, bias_ticks)
         with torch.no_grad():
             layer.conv.weight.copy_(q.weight.to(layer.conv.weight.dtype))
             if layer.conv.bias is not None:
-                layer.conv.bias.copy_(q.bias.to(layer.conv.bias.dtype))
+                layer.conv.bias.copy_(q.bias_per_step.to(layer.conv.bias.dtype))
             layer.neuron.threshold.copy_(torch.full_like(layer.neuron.threshold, float(q.threshold)))
         layer.neuron.config = dataclasses.replace(layer.neuron.config, min_v=float(q.min_v_mem))
     return integer

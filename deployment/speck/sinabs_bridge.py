@@ -16,7 +16,10 @@ Design choices:
   layer's spikes, which the chip sends out as events.
 - ``quantized=True`` copies the integer weights, biases and thresholds of
   :func:`deployment.speck.quantize.quantize_graph`; sinabs' ``discretize`` then finds scale 1 and keeps
-  them (tested), so what sinabs configures is exactly what our JSON lists.
+  them (tested), so what sinabs configures is exactly what our JSON lists. With ``bias_ticks`` N > 1
+  the biases are the per-tick integers the chip stores; deploy with
+  ``DynapcnnNetwork.to(device, slow_clk_frequency=200 * N)`` so that the chip adds them N times a
+  frame (sinabs' own time-stepped simulation of such a network adds them once a step).
 """
 
 from __future__ import annotations
@@ -48,7 +51,9 @@ def _require_sinabs():
     return sl
 
 
-def graph_to_sinabs(graph: ChipGraph, quantized: bool = False) -> tuple[nn.Sequential, tuple[int, int, int]]:
+def graph_to_sinabs(
+    graph: ChipGraph, quantized: bool = False, bias_ticks: int | str = 1
+) -> tuple[nn.Sequential, tuple[int, int, int]]:
     """A checked chain of chip layers as a sinabs ``nn.Sequential``."""
     sl = _require_sinabs()
     from sinabs.activation import MembraneSubtract, MultiSpike
@@ -59,7 +64,7 @@ def graph_to_sinabs(graph: ChipGraph, quantized: bool = False) -> tuple[nn.Seque
                 f"to_sinabs handles chains of layers; {layer.name} sends to {layer.destinations}"
             )
     if quantized:
-        quantized_layers = quantize_graph(graph).layers
+        quantized_layers = quantize_graph(graph, bias_ticks).layers
     modules: list[nn.Module] = []
     for index, layer in enumerate(graph.layers):
         c_in = layer.in_shape[0]
@@ -98,11 +103,13 @@ def graph_to_sinabs(graph: ChipGraph, quantized: bool = False) -> tuple[nn.Seque
     return nn.Sequential(*modules), tuple(graph.input_shape)  # type: ignore[return-value]
 
 
-def to_sinabs(model: nn.Module, quantized: bool = False) -> tuple[nn.Sequential, tuple[int, int, int]]:
+def to_sinabs(
+    model: nn.Module, quantized: bool = False, bias_ticks: int | str = 1
+) -> tuple[nn.Sequential, tuple[int, int, int]]:
     """The chip part of ``model`` as a sinabs network and its input shape; :class:`SpeckIncompatible`
     when the model breaks a chip limit."""
     graph = extract(model)
     violations = check(graph)
     if violations:
         raise SpeckIncompatible(violations)
-    return graph_to_sinabs(graph, quantized=quantized)
+    return graph_to_sinabs(graph, quantized=quantized, bias_ticks=bias_ticks)

@@ -11,6 +11,9 @@
   per violation and exit status 1. ``--data F.h5`` also scores the float and the quantized model
   on that recording (``PATH/quantization_metrics.json``); ``--qat-config F.yaml --qat-steps N``
   fine-tunes with fake quantization first (``PATH/speck_qat.pt``) and exports the fine-tuned model.
+  ``--bias-ticks N|auto`` sets the ticks of the chip's leak clock per 5 ms frame (how many times a
+  frame the chip adds each bias, ``deployment.speck.quantize``); by default the value the checkpoint
+  records (``deployment.speck.bias_ticks``, chosen on validation flights when it was shipped), else 1.
 
 ``deployment`` is imported only here, inside ``run``.
 """
@@ -39,6 +42,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", default=None, help="speck: score float vs quantized on this recording")
     parser.add_argument(
         "--max-frames", type=int, default=2000, help="speck --data: frames scored (default 2000)"
+    )
+    parser.add_argument(
+        "--bias-ticks",
+        default=None,
+        help="speck: leak-clock ticks per 5 ms frame, a positive integer or auto (default: the "
+        "checkpoint's recorded choice, else 1)",
     )
     parser.add_argument("--qat-config", default=None, help="speck: training config for QAT fine-tuning")
     parser.add_argument("--qat-steps", type=int, default=200, help="speck: QAT steps (default 200)")
@@ -105,10 +114,11 @@ def _speck(args, model, record) -> int:
     from deployment.files import write_json
     from deployment.speck import SpeckIncompatible, export_speck
     from deployment.speck.qat import before_after, finetune_quantized, quantization_metrics
-    from deployment.speck.quantize import QuantizationError
+    from deployment.speck.quantize import QuantizationError, parse_bias_ticks, recorded_bias_ticks
     from spiking_attitude.errors import InputError
     from spiking_attitude.provenance import provenance
 
+    ticks = recorded_bias_ticks(record) if args.bias_ticks is None else parse_bias_ticks(args.bias_ticks)
     qat_model = None
     if args.qat_config is not None:
         qat_model, qat_path = finetune_quantized(
@@ -118,9 +128,11 @@ def _speck(args, model, record) -> int:
     exported = qat_model if qat_model is not None else model
     metrics = None
     if args.data is not None:  # scored first: a bad file fails before anything is written
-        metrics = quantization_metrics(before_after(model, qat_model), record, args.data, args.max_frames)
+        metrics = quantization_metrics(
+            before_after(model, qat_model, ticks), record, args.data, args.max_frames
+        )
     try:
-        result = export_speck(exported, args.out, provenance=provenance())
+        result = export_speck(exported, args.out, provenance=provenance(), bias_ticks=ticks)
     except SpeckIncompatible as error:
         print(
             f"spiking-attitude export speck: {record['_path']}: Speck cannot run this network:",
@@ -133,7 +145,10 @@ def _speck(args, model, record) -> int:
         raise InputError(
             record["_path"], "state_dict", "weights that survive 8-bit quantization", str(error)
         ) from None
-    print(f"wrote {result.config_path} (cores {result.cores}; samna validated: {result.samna_validated})")
+    print(
+        f"wrote {result.config_path} (cores {result.cores}; bias ticks per frame {result.bias_ticks}; "
+        f"samna validated: {result.samna_validated})"
+    )
     print(result.memory_table)
     if metrics is not None:
         write_json(Path(args.out) / "quantization_metrics.json", metrics)

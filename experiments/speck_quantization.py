@@ -179,8 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--bias-ticks",
         default=None,
-        help="ticks of the chip's leak clock per 5 ms frame (a positive integer, or auto: the smallest "
-        "power of two at which no bias binds a layer's scale); default: the checkpoint's recorded "
+        help="ticks of the chip's leak clock per 5 ms frame (a positive integer, or auto: "
+        "deployment.speck.quantize.bias_ticks_for); default: the checkpoint's recorded "
         "choice (deployment.speck.bias_ticks), else 1 (sinabs' discretize), as export speck",
     )
     args = parser.parse_args(argv)

@@ -12,7 +12,6 @@ from deployment.speck.graph import ChipGraph, ChipLayer, NeuronInfo
 from deployment.speck.quantize import (
     QuantizationError,
     bias_ticks_for,
-    bias_ticks_needed,
     check_not_all_zero,
     disable_fake_quantization,
     discretization_scale,
@@ -143,21 +142,23 @@ def test_bias_ticks_let_the_weights_set_the_scale_when_the_bias_is_large():
     one = quantize_layer("b", layer.weight, layer.bias, 1.0, 0.0)
     assert one.scale == pytest.approx(127 / 5.0, rel=1e-6)
     assert int(one.weight.abs().max()) <= 3  # seven weight levels left of 255
-    ticks = bias_ticks_needed(layer.weight, layer.bias, 1.0, 0.0)
-    assert ticks == 64  # 5 / 32 > 0.1 >= 5 / 64: the smallest power of two that no longer binds
+    ticks = bias_ticks_for(ChipGraph((4, 8, 8), [layer]))
+    assert ticks == 64  # 5 / 32 > 0.1 >= 5 / 64: the first that frees the weights, the bias keeps 100 levels
     many = quantize_layer("b", layer.weight, layer.bias, 1.0, 0.0, bias_ticks=ticks)
     assert many.scale == discretization_scale(layer.weight, 8)  # the weights' own scale
     assert many.zero_share < 0.01 and int(many.bias.abs().max()) <= 127
     error = (many.bias_per_step.float() - layer.bias * many.scale).abs().max()
     assert float(error) <= ticks / 2
-    # One clock for the chip: the graph takes the largest need of its layers.
+    # One clock for the chip: a layer with a small bias loses it to many ticks (25 / N levels), so
+    # the choice balances the two layers (2.5 N weight levels in the other) instead of taking 64.
     small = _biased_layer(weight_max=0.5, bias_max=0.1, name="net.small")
-    assert bias_ticks_needed(small.weight, small.bias, 1.0, 0.0) == 1
     graph = ChipGraph((4, 8, 8), [small, layer])
-    assert bias_ticks_for(graph) == 64
+    assert bias_ticks_for(graph) == 4
+    assert int(quantize_layer("s", small.weight, small.bias, 1.0, 0.0, bias_ticks=64).bias.abs().max()) == 0
     quantized = quantize_graph(graph, "auto")
-    assert quantized.bias_ticks == 64 and {q.bias_ticks for q in quantized.layers} == {64}
-    assert quantization_report(quantized)[1]["bias_ticks"] == 64
+    assert quantized.bias_ticks == 4 and {q.bias_ticks for q in quantized.layers} == {4}
+    assert quantization_report(quantized)[1]["bias_ticks"] == 4
+    assert bias_ticks_for(ChipGraph((4, 8, 8), [dataclasses.replace(layer, bias=None)])) == 1
     with pytest.raises(ValueError, match="bias_ticks"):
         quantize_graph(graph, 0)
 

@@ -24,9 +24,11 @@ much larger than its weights (the folded batch norms of a converted network: bia
 largest weight) gets its scale from the bias, rounding most weights to 0 or +-1. With ``N`` ticks per
 frame each tick adds ``bias / N``, so the bias stops binding the scale once ``N`` is large enough:
 ``s = min(scale(weights, 8), scale(bias / N, 8), scale((min_v, threshold), 16))``, the chip stores
-``round(s * bias / N)`` and adds it ``N`` times a frame. :func:`bias_ticks_for` picks the smallest
-power of two at which no layer's bias binds (one ``N`` for the chip: the clock is shared), up to
-``MAX_BIAS_TICKS``; ``bias_ticks=1`` (the default of the functions here) is sinabs' ``discretize``.
+``round(s * bias / N)`` and adds it ``N`` times a frame. One ``N`` serves the chip (the clock is
+shared) and a larger one costs the precision of small biases; :func:`bias_ticks_for` (``"auto"``)
+balances the two, and a choice measured on validation flights can be recorded with a checkpoint
+(:func:`recorded_bias_ticks`). ``bias_ticks=1`` (the default of the functions here) is sinabs'
+``discretize``.
 The integer model adds ``N`` ticks' worth at each step, as sinabs' time-stepped simulation adds one
 bias per step; on the chip the ticks are spread over the frame, between the input events (the same
 "order of events inside a step" approximation as for the inputs themselves).
@@ -99,25 +101,37 @@ def _per_tick(bias: Tensor, bias_ticks: int) -> Tensor:
     return bias if bias_ticks == 1 else bias / bias_ticks
 
 
-def bias_ticks_needed(weight: Tensor, bias: Tensor | None, threshold: float, min_v: float | None) -> int:
-    """The smallest power of two ``N`` at which this layer's bias no longer binds its scale."""
-    if bias is None or not bool(bias.detach().any()):
-        return 1
-    other = min(discretization_scale(weight, WEIGHT_BITS), _state_scale(threshold, min_v))
-    ticks = 1
-    while discretization_scale(_per_tick(bias, ticks), WEIGHT_BITS) < other and ticks < MAX_BIAS_TICKS:
-        ticks *= 2
-    return ticks
-
-
 def bias_ticks_for(graph: ChipGraph) -> int:
-    """One number of bias ticks per frame for the whole chip: the largest any layer needs."""
-    needed = [
-        bias_ticks_needed(layer.weight, layer.bias, layer.neuron.threshold, layer.neuron.min_v_mem)
-        for layer in graph.layers
-        if layer.neuron is not None and layer.weight is not None
-    ]
-    return max(needed, default=1)
+    """One number of bias ticks per frame for the whole chip (the clock is shared): the power of two
+    up to ``MAX_BIAS_TICKS`` whose quantization leaves the most levels to the coarsest quantity, i.e.
+    minimises, over the layers, the largest of ``1 / max|integer weight|`` and ``1 / max|integer bias
+    per tick|`` (the smaller ``N`` on a tie).
+
+    Design choice: more ticks free the weights of a layer whose bias binds its scale, but divide
+    every layer's bias by ``N`` before rounding, so a layer with a small bias loses it (the shipped
+    ``speck``'s c0 bias rounds to zero at 128 ticks); the rule balances the two without data. On the
+    shipped ``speck`` it picks 8, and the 8-bit twin's validation attitude ratio is 0.494 at 8, 0.481
+    at 16 (the recorded choice), 0.905 at 1 and 0.939 at 128 (float 0.484; docs/speck.md).
+    """
+    layers = [layer for layer in graph.layers if layer.neuron is not None and layer.weight is not None]
+    if not any(layer.bias is not None and bool(layer.bias.detach().any()) for layer in layers):
+        return 1
+    best, best_error = 1, math.inf
+    ticks = 1
+    while ticks <= MAX_BIAS_TICKS:
+        error = 0.0
+        for layer in layers:
+            q = quantize_layer(
+                layer.name, layer.weight, layer.bias, layer.neuron.threshold, layer.neuron.min_v_mem, ticks
+            )
+            levels = [int(q.weight.abs().max())]
+            if q.bias is not None and bool(layer.bias.detach().any()):
+                levels.append(int(q.bias.abs().max()))
+            error = max(error, *(math.inf if n == 0 else 1.0 / n for n in levels))
+        if error < best_error:
+            best, best_error = ticks, error
+        ticks *= 2
+    return best
 
 
 @dataclass(frozen=True)

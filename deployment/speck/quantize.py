@@ -20,7 +20,7 @@ round to zero.
 Bias ticks. The chip adds a bias once per tick of its slow (leak) clock, not once per input frame
 (sinabs' ``DynapcnnNetwork.to(..., slow_clk_frequency=HZ)`` sets that clock's rate). With one tick
 per 5 ms frame the bias shares the weights' 8 bits at the same scale, and a layer whose biases are
-much larger than its weights (the folded batch norms of a converted network: biases up to 90x the
+much larger than its weights (the folded batch norms of a converted network: biases up to 120x the
 largest weight) gets its scale from the bias, rounding most weights to 0 or +-1. With ``N`` ticks per
 frame each tick adds ``bias / N``, so the bias stops binding the scale once ``N`` is large enough:
 ``s = min(scale(weights, 8), scale(bias / N, 8), scale((min_v, threshold), 16))``, the chip stores

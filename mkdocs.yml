@@ -76,3 +76,4 @@ nav:
       - "2026-12-23: the warm-start recipe on 30 minutes of flight": log/2026-12-23-recipe.md
       - "2026-12-23: simulator (torch path, compile time)": log/2026-12-23-simulator.md
       - "2026-12-23 (evening): flying in more places; a longer speck_ann": log/2026-12-23-variety.md
+      - "2026-12-23 (night): speck shipped, bias ticks, the polarity flip": log/2026-12-23-night.md

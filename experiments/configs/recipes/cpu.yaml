@@ -8,8 +8,9 @@
 # - run.amp auto + channels_last (row `throughput`): bfloat16 autocast where the CPU has AMX or
 #   AVX512-BF16 (or on a GPU), float32 elsewhere (train/precision.py detects it; the run records it).
 #   The same updates, 3.0x the frames per CPU-second on an Intel Xeon with AMX (vision, quarter
-#   resolution, one thread: 88 -> 265 frames/s); on an AMD EPYC with AVX2 only bfloat16 was 11x
-#   slower than float32 (benchmarks/bench_training.py), hence `auto`, not `true`. Channels-last: 1.23x
+#   resolution, one thread: 88 -> 265 frames/s), 1.7x on an AMD EPYC with AVX512-BF16 and no AMX
+#   (138 -> 234); on an AMD EPYC with AVX2 only bfloat16 was 11x slower than float32
+#   (benchmarks/bench_training.py), hence `auto`, not `true`. Channels-last: 1.23x
 #   in float32 on the Xeon, 1.03x on the EPYC. Validation stays float32 (validation.precision), so
 #   every run is scored alike.
 # - optim.schedule cosine with 300 warm-up steps, a peak of 3e-4 (3x the paper's constant 1e-4) decaying

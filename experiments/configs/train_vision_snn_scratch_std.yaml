@@ -1,0 +1,32 @@
+# vision_snn from scratch with standardised outputs (issue 13's first listed change, 2026-12-24).
+# recipes/cpu.yaml (warm-up over 300 steps to 3e-4, cosine to 5 %, clipping at 1) with
+# model.options.output_scaling standardised: the network predicts z-scores of the training labels,
+# the labels' mean and standard deviation are stored in the checkpoint and applied inside the model,
+# so every consumer still gets rad and rad/s. From scratch, because standardised weights cannot be
+# warm-started from weights trained without it. On 2026-12-22 this was stopped at 600 steps, still at
+# the mean label (docs/log/2026-12-22-recipe.md); the 2026-12-18 `schedule` row needed about 9600
+# steps to learn from scratch, so this run gets 12000 (about 70 minutes on one core of a 2-core AMD
+# EPYC with AVX512-BF16, where run.amp: auto chooses bfloat16). Same data and validation flights as
+# train_vision_snn_warm_long.yaml; selection on them.
+#   spiking-attitude train --config experiments/configs/train_vision_snn_scratch_std.yaml --out runs/vision_snn_scratch_std
+extends: recipes/cpu.yaml
+model:
+  name: vision_snn
+  options:
+    resolution: quarter
+    crop: null
+    output_scaling: standardised
+data:
+  splits: ../../data/recipe_cpu_30min/splits.yaml
+optim:
+  max_steps: 12000
+validation:
+  every_steps: 600
+run:
+  seed: 0
+  device: cpu
+  threads: 1
+  num_workers: 0
+  log_every: 50
+  checkpoint_every: 200
+  progress: false

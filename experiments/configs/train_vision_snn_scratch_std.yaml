@@ -5,8 +5,9 @@
 # so every consumer still gets rad and rad/s. From scratch, because standardised weights cannot be
 # warm-started from weights trained without it. On 2026-12-22 this was stopped at 600 steps, still at
 # the mean label (docs/log/2026-12-22-recipe.md); the 2026-12-18 `schedule` row needed about 9600
-# steps to learn from scratch, so this run gets 12000 (about 70 minutes on one core of a 2-core AMD
-# EPYC with AVX512-BF16, where run.amp: auto chooses bfloat16). Same data and validation flights as
+# steps to learn from scratch; this run gets 8000, what one core of a 2-core AMD EPYC with
+# AVX512-BF16 trains in about an hour beside the warm-start run (run.amp: auto chooses bfloat16;
+# 0.45 s per step measured), so it tests whether standardised outputs learn sooner. Same data and validation flights as
 # train_vision_snn_warm_long.yaml; selection on them.
 #   spiking-attitude train --config experiments/configs/train_vision_snn_scratch_std.yaml --out runs/vision_snn_scratch_std
 extends: recipes/cpu.yaml
@@ -19,7 +20,7 @@ model:
 data:
   splits: ../../data/recipe_cpu_30min/splits.yaml
 optim:
-  max_steps: 12000
+  max_steps: 8000
 validation:
   every_steps: 600
 run:

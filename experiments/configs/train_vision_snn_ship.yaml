@@ -1,35 +1,15 @@
-# The shipped pretrained estimator `vision_snn` (spiking_attitude/pretrained/vision_snn.pt, 2026-12-23): the
-# `vision_snn` shipped on 2026-12-22 (kept as experiments/init/vision_snn_2026-12-22.pt with its card; itself the
-# 2026-12-17 estimator of experiments/init/ trained on with recipes/cpu.yaml on 10 minutes of arena flight)
-# trained on with the warm-start recipe (recipes/cpu_finetune.yaml: cpu.yaml at a peak of 1e-4 without
-# warm-up) on the first 30 minutes of arena flight of the recipe pool (dataset_recipe_cpu_30min.yaml,
-# west part of the arena), quarter resolution (160x120, the whole field of view), one torch thread,
-# 2400 steps (the cosine schedule's length), the best validation checkpoint (step 0, the starting
-# weights, included). On an AMD EPYC (AVX2, no AVX512 or AMX) `run.amp: auto` chooses float32,
-# about 1.0 CPU-s per step. The record of the runs: docs/log/2026-12-23-recipe.md.
+# The shipped pretrained estimator `vision_snn` (spiking_attitude/pretrained/vision_snn.pt, 2026-12-24):
+# train_vision_snn_warm_long.yaml, as it ran. It starts from the `vision_snn` shipped on 2026-12-23 (kept as
+# experiments/init/vision_snn_2026-12-23.pt with its card; that one is the 2026-12-22 estimator trained on
+# with recipes/cpu_finetune.yaml for 2400 steps, docs/log/2026-12-23-recipe.md) and trains on with the CPU
+# recipe (recipes/cpu.yaml: warm-up over 300 steps to a peak of 3e-4, cosine to 5 %, clipping at 1) for
+# 8000 steps on the first 30 minutes of arena flight of the recipe pool (dataset_recipe_cpu_30min.yaml,
+# west part of the arena), quarter resolution (160x120, the whole field of view), one torch thread; the
+# best validation checkpoint (step 7800). On an AMD EPYC with AVX512-BF16 (no AMX) `run.amp: auto`
+# chooses bfloat16: 0.41 CPU-s per step, 54 CPU-minutes. The record: docs/log/2026-12-24-long-vision-snn.md.
 # experiments/train_shipped.sh runs the whole pipeline (simulate, train, held-out evaluation, ship):
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_recipe_cpu_30min.yaml --out data/recipe_cpu_30min --workers 2
 #   spiking-attitude train --config experiments/configs/train_vision_snn_ship.yaml --out runs/vision_snn_ship
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_heldout_quarter.yaml --out data/heldout_quarter
 #   python experiments/evaluate_heldout.py runs/vision_snn_ship/best.pt --data data/heldout_quarter --out runs/vision_snn_ship/heldout
-extends: recipes/cpu_finetune.yaml
-model:
-  name: vision_snn
-  options:
-    resolution: quarter
-    crop: null
-  init: ../init/vision_snn_2026-12-22.pt
-data:
-  splits: ../../data/recipe_cpu_30min/splits.yaml
-optim:
-  max_steps: 2400
-validation:
-  every_steps: 300
-run:
-  seed: 0
-  device: cpu
-  threads: 1
-  num_workers: 0
-  log_every: 20
-  checkpoint_every: 100
-  progress: false
+extends: train_vision_snn_warm_long.yaml

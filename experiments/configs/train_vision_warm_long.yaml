@@ -1,0 +1,30 @@
+# vision, warm start at the CPU recipe's peak (issue 13, 2026-12-24): the test that made vision_snn better
+# (train_vision_snn_warm_long.yaml: 8000 steps of recipes/cpu.yaml from the shipped weights, validation
+# 0.64 / 0.69 to 0.55 / 0.46) applied to `vision`. From the `vision` shipped on 2026-12-23 (the same
+# file as experiments/init/vision_2026-12-23b.pt and spiking_attitude/pretrained/vision.pt), cpu.yaml's
+# warm-up over 300 steps to 3e-4 and cosine to 5 %, instead of the 1e-4 of the warm-start recipe that
+# gave the shipped run (0.41 / 0.20 to 0.37 / 0.19 in 4200 steps). 6000 steps: what one core of a 2-core
+# AMD EPYC with AVX512-BF16 trains in about 45 minutes beside a CI run (run.amp: auto chooses bfloat16).
+# Same 30-minute west-arena pool and validation flights as the shipped run; selection on them.
+#   spiking-attitude train --config experiments/configs/train_vision_warm_long.yaml --out runs/vision_warm_long
+extends: recipes/cpu.yaml
+model:
+  name: vision
+  options:
+    resolution: quarter
+    crop: null
+  init: ../init/vision_2026-12-23b.pt
+data:
+  splits: ../../data/recipe_cpu_30min/splits.yaml
+optim:
+  max_steps: 6000
+validation:
+  every_steps: 600
+run:
+  seed: 0
+  device: cpu
+  threads: 1
+  num_workers: 0
+  log_every: 50
+  checkpoint_every: 200
+  progress: false

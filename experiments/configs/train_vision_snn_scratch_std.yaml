@@ -7,27 +7,12 @@
 # the mean label (docs/log/2026-12-22-recipe.md); the 2026-12-18 `schedule` row needed about 9600
 # steps to learn from scratch; this run gets 8000, what one core of a 2-core AMD EPYC with
 # AVX512-BF16 trains in about an hour beside the warm-start run (run.amp: auto chooses bfloat16;
-# 0.45 s per step measured), so it tests whether standardised outputs learn sooner. Same data and validation flights as
-# train_vision_snn_warm_long.yaml; selection on them.
+# 0.45 s per step measured), so it tests whether standardised outputs learn sooner. It is
+# train_vision_snn_warm_long.yaml without the initial weights and with standardised outputs: the same
+# data, validation flights, budget and run settings; selection on the validation flights.
 #   spiking-attitude train --config experiments/configs/train_vision_snn_scratch_std.yaml --out runs/vision_snn_scratch_std
-extends: recipes/cpu.yaml
+extends: train_vision_snn_warm_long.yaml
 model:
-  name: vision_snn
   options:
-    resolution: quarter
-    crop: null
     output_scaling: standardised
-data:
-  splits: ../../data/recipe_cpu_30min/splits.yaml
-optim:
-  max_steps: 8000
-validation:
-  every_steps: 600
-run:
-  seed: 0
-  device: cpu
-  threads: 1
-  num_workers: 0
-  log_every: 50
-  checkpoint_every: 200
-  progress: false
+  init: null

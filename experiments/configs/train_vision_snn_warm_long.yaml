@@ -1,4 +1,4 @@
-# vision_snn, warm start at the CPU recipe's peak and five times the steps (issue 13, 2026-12-24).
+# vision_snn, warm start at the CPU recipe's peak and 3.3 times the steps (issue 13, 2026-12-24).
 # From the `vision_snn` shipped on 2026-12-23 (experiments/init/vision_snn_2026-12-23.pt, the same file
 # as spiking_attitude/pretrained/vision_snn.pt), recipes/cpu.yaml (warm-up over 300 steps to a peak of
 # 3e-4, cosine to 5 %, clipping at 1) instead of the warm-start recipe's 1e-4: at 1e-4 nothing moved

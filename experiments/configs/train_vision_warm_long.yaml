@@ -5,26 +5,12 @@
 # warm-up over 300 steps to 3e-4 and cosine to 5 %, instead of the 1e-4 of the warm-start recipe that
 # gave the shipped run (0.41 / 0.20 to 0.37 / 0.19 in 4200 steps). 6000 steps: what one core of a 2-core
 # AMD EPYC with AVX512-BF16 trains in about 45 minutes beside a CI run (run.amp: auto chooses bfloat16).
-# Same 30-minute west-arena pool and validation flights as the shipped run; selection on them.
+# It is train_vision_snn_warm_long.yaml with the other model and its weights and 6000 steps: the same
+# 30-minute west-arena pool, validation flights and run settings; selection on the validation flights.
 #   spiking-attitude train --config experiments/configs/train_vision_warm_long.yaml --out runs/vision_warm_long
-extends: recipes/cpu.yaml
+extends: train_vision_snn_warm_long.yaml
 model:
   name: vision
-  options:
-    resolution: quarter
-    crop: null
   init: ../init/vision_2026-12-23b.pt
-data:
-  splits: ../../data/recipe_cpu_30min/splits.yaml
 optim:
   max_steps: 6000
-validation:
-  every_steps: 600
-run:
-  seed: 0
-  device: cpu
-  threads: 1
-  num_workers: 0
-  log_every: 50
-  checkpoint_every: 200
-  progress: false

@@ -24,7 +24,7 @@ for name in "${names[@]}"; do
     dataset=$(dataset_of "experiments/configs/train_${name}_ship.yaml")
     spiking-attitude simulate-dataset --config "experiments/configs/dataset_${dataset}.yaml" \
         --out "data/${dataset}" --workers 2
-    # vision and vision_snn start from the estimators shipped on 2026-12-22 (model.init: experiments/init/)
+    # vision and vision_snn start from earlier shipped estimators (model.init: experiments/init/; each ship config says which)
     run="runs/${name}_ship"
     if [ -f "$run/last.pt" ]; then resume=(--resume); else resume=(); fi
     spiking-attitude train --config "experiments/configs/train_${name}_ship.yaml" --out "$run" "${resume[@]}"

@@ -166,23 +166,30 @@ def plot_curves(curves: dict[str, list[list[float]]], path: Path, title: str) ->
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharex=True)
-    for name, points in curves.items():
-        if not points:
-            continue
+    drawn = [(name, points) for name, points in curves.items() if points]
+    # Colour and line style vary together (10 colours x 3 styles), so that lines stay apart past the
+    # default cycle's 10; the legend sits below both panels instead of over one of them.
+    colours = plt.get_cmap("tab10").colors
+    styles = ("-", "--", ":")
+    legend_rows = (len(drawn) + 1) // 2
+    legend_inches = 0.19 * legend_rows + 0.1
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2 + legend_inches), sharex=True)
+    for index, (name, points) in enumerate(drawn):
+        look = {"color": colours[index % 10], "linestyle": styles[(index // 10) % 3], "marker": "."}
         x = [p[0] for p in points]
-        axes[0].plot(x, [p[1] for p in points], marker=".", label=name)
-        axes[1].plot(x, [p[2] for p in points], marker=".", label=name)
+        axes[0].plot(x, [p[1] for p in points], label=name, **look)
+        axes[1].plot(x, [p[2] for p in points], **look)
     for ax, what in zip(axes, ("attitude", "rate")):
         ax.axhline(1.0, color="grey", linestyle="--", linewidth=1)
         ax.set_xlabel("training CPU-minutes")
         ax.set_ylabel(f"validation {what} RMSE / mean label's")
         ax.set_title(f"{what}")
         ax.grid(alpha=0.3)
-    axes[1].legend(fontsize=7, loc="upper right")
     fig.suptitle(title)
-    fig.tight_layout()
+    if drawn:
+        fig.legend(fontsize=7, loc="lower center", ncol=2, frameon=False)
+    fig.tight_layout(rect=(0, legend_inches / (4.2 + legend_inches), 1, 1))
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp, dpi=110, bbox_inches="tight")
     plt.close(fig)
     tmp.replace(path)

@@ -18,10 +18,14 @@
 #   60 CPU-minutes. A peak of 1e-3 saturated the ConvGRU (candidate |c| > 0.95 on 99 % of its units,
 #   output MASD 6e-5 rad, a constant predictor) by step 1000; 3e-4 kept it healthy.
 #
-# Not adopted, for want of a measurement: model.options.output_scaling standardised (the network
-# predicts z-scores of the training labels; available to any config). Its study row was not run, and
-# from scratch on 2026-12-22 with this schedule it was still at the mean label (ratio 1.00, output
-# MASD 0.1 deg) after 600 steps (docs/log/2026-12-22-recipe.md).
+# Measured on top of this recipe and not adopted (experiments/studies/recipe_cpu_next.yaml, 2026-12-25:
+# `vision` from scratch, 30 CPU-minutes a row, one seed, AMD EPYC with AVX512-BF16; docs/training.md):
+# - model.options.output_scaling standardised (the network predicts z-scores of the training labels;
+#   available to any config): validation 0.66 / 0.32 and loss 0.0275 against this recipe's 0.59 / 0.33
+#   and 0.0245, the attitude worse.
+# - optim.batch_size 16: 11 % more frames per CPU-second (190 against 171) but half the steps;
+#   0.73 / 0.36, loss 0.0337.
+# The rows for the polarity flip and longer windows are in docs/training.md with the study.
 extends: paper.yaml
 optim:
   lr: 3.0e-4

@@ -21,7 +21,7 @@
 # Measured on top of this recipe and not adopted (experiments/studies/recipe_cpu_next.yaml, 2026-12-25:
 # `vision` from scratch, 30 CPU-minutes a row, one seed, AMD EPYC with AVX512-BF16; docs/training.md):
 # - model.options.output_scaling standardised (the network predicts z-scores of the training labels;
-#   available to any config): validation 0.66 / 0.32 and loss 0.0275 against this recipe's 0.59 / 0.33
+#   available to any config): validation 0.66 / 0.32 and loss 0.0274 against this recipe's 0.59 / 0.33
 #   and 0.0245, the attitude worse.
 # - optim.batch_size 16: 11 % more frames per CPU-second (190 against 171) but half the steps;
 #   0.73 / 0.36, loss 0.0337.

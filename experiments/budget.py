@@ -171,9 +171,9 @@ def plot_curves(curves: dict[str, list[list[float]]], path: Path, title: str) ->
     # default cycle's 10; the legend sits below both panels instead of over one of them.
     colours = plt.get_cmap("tab10").colors
     styles = ("-", "--", ":")
-    legend_rows = (len(drawn) + 1) // 2
-    legend_inches = 0.19 * legend_rows + 0.1
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2 + legend_inches), sharex=True)
+    panels_inches = 4.2
+    legend_inches = 0.19 * ((len(drawn) + 1) // 2) + 0.1  # two columns of entries
+    fig, axes = plt.subplots(1, 2, figsize=(11, panels_inches + legend_inches), sharex=True)
     for index, (name, points) in enumerate(drawn):
         look = {"color": colours[index % 10], "linestyle": styles[(index // 10) % 3], "marker": "."}
         x = [p[0] for p in points]
@@ -188,7 +188,7 @@ def plot_curves(curves: dict[str, list[list[float]]], path: Path, title: str) ->
     fig.suptitle(title)
     if drawn:
         fig.legend(fontsize=7, loc="lower center", ncol=2, frameon=False)
-    fig.tight_layout(rect=(0, legend_inches / (4.2 + legend_inches), 1, 1))
+    fig.tight_layout(rect=(0, legend_inches / (panels_inches + legend_inches), 1, 1))
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=110, bbox_inches="tight")
     plt.close(fig)

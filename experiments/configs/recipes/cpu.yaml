@@ -25,7 +25,8 @@
 #   and 0.0245, the attitude worse.
 # - optim.batch_size 16: 11 % more frames per CPU-second (190 against 171) but half the steps;
 #   0.73 / 0.36, loss 0.0337.
-# The rows for the polarity flip and longer windows are in docs/training.md with the study.
+# - data.flip_polarity 0: learns the rate first, then falls behind; 0.66 / 0.40, loss 0.0330.
+# - data.window_frames 20, slice_frames 200: 0.69 / 0.41, loss 0.0357.
 extends: paper.yaml
 optim:
   lr: 3.0e-4

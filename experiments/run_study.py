@@ -1,19 +1,19 @@
 """Run a study: several trainings that differ from one base config, each evaluated on the same test sets.
 
-    python experiments/run_study.py experiments/studies/network_comparison_cpu.yaml --out studies/networks
+    python experiments/run_study.py experiments/studies/network_comparison_recipe_cpu.yaml --out studies/nc
     python experiments/run_study.py STUDY.yaml --out DIR --max-steps 20   # a smoke test of the same path
 
 A study file names a base training config, the runs (each a mapping of fields that override the
 base, as a config that ``extends`` it would hold; ``common`` overrides every run) and the test sets
 (file globs)::
 
-    name: network_comparison_cpu
-    base: ../configs/train_vision_arena_cpu_lr1e-4.yaml
+    name: network_comparison_recipe_cpu
+    base: ../configs/train_vision_recipe_next.yaml
     runs:
       vision: {}
       vision_ff: {model: {name: vision_ff}}
     test:
-      arena: ../../data/arena_cpu/test/*.h5
+      arena: ../../data/heldout_quarter/test_arena/*.h5
 
 It writes ``DIR/configs/<run>.yaml`` (``extends`` the base), trains into ``DIR/runs/<run>``, evaluates
 each run's ``best.pt`` on every test set into ``DIR/eval/<run>/<set>/`` and collects the figures in

@@ -1,0 +1,532 @@
+"""The paper's studies as committed results: a finished study folder collected into
+``experiments/results/<kind>.json``, and the sections of ``docs/results.md`` rendered from those files.
+
+    python experiments/study_results.py collect studies/network_comparison_recipe_cpu \
+        --study experiments/studies/network_comparison_recipe_cpu.yaml --kind table1 \
+        --out experiments/results/table1.json
+    python experiments/study_results.py render --doc docs/results.md          # rewrite its sections
+    python experiments/study_results.py render --doc docs/results.md --check  # exit 1 if they differ
+
+``collect`` reads what ``experiments/run_study.py`` left in a study folder (``study.json``, each run's
+recorded ``config.yaml`` and ``provenance.json``) and writes one JSON file with the scale (training
+data, resolution, CPU budget), the recipe (the optimiser section every run shared), the test files,
+the commands, the machine, and per run its network, seed, steps, validation readings and the held-out
+figures with the keys of ``metrics.json``. ``render`` replaces every block of the document between
+``<!-- results: KIND -->`` and ``<!-- end results: KIND -->`` with the tables and findings made from
+``experiments/results/KIND.json``.
+
+Design choices:
+- **The report is made, not written**: the numbers in the docs are the committed JSON's, and the test
+  suite checks (``--check``) that the document is what this script renders, so a table cannot drift
+  from its data.
+- **A finding needs spread**: each of the paper's findings is a comparison of two networks on one
+  figure; it counts as reproduced only where both have at least :data:`MIN_SEEDS` training seeds and
+  their ranges (min to max over seeds) do not overlap in the paper's direction (or, for "about the
+  same", do overlap). With fewer seeds the line says which way the numbers point and that this is not
+  yet a finding.
+- **No machine's absolute paths**: paths in the JSON are relative to the repository root, and the
+  machine is described by its CPU model and instruction sets, not its host name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from experiments.run_study import read_study, resolve_test_sets
+from spiking_attitude.errors import InputError
+from spiking_attitude.train.run_dir import write_text_atomic
+
+REPOSITORY_ROOT = Path(__file__).resolve().parent.parent
+MIN_SEEDS = 3
+SIMILAR_WITHIN = 0.1  # with fewer seeds, "about the same" means means within 10 % of each other
+FIGURES = ("attitude_rmse_deg", "attitude_masd_deg", "rate_rmse_dps", "rate_masd_dps")
+KINDS = ("table1",)
+
+# The paper's Table 1 (real flights, unseen part of its training arena, half resolution).
+PAPER_TABLE1 = {
+    "vision": {
+        "attitude_rmse_deg": 1.51,
+        "attitude_masd_deg": 0.27,
+        "rate_rmse_dps": 10.65,
+        "rate_masd_dps": 2.57,
+    },
+    "vision_motor": {
+        "attitude_rmse_deg": 1.64,
+        "attitude_masd_deg": 0.31,
+        "rate_rmse_dps": 9.57,
+        "rate_masd_dps": 2.47,
+    },
+    "vision_gyro": {
+        "attitude_rmse_deg": 1.47,
+        "attitude_masd_deg": 0.31,
+        "rate_rmse_dps": 4.01,
+        "rate_masd_dps": 2.36,
+    },
+    "vision_ff": {
+        "attitude_rmse_deg": 2.17,
+        "attitude_masd_deg": 1.00,
+        "rate_rmse_dps": 18.65,
+        "rate_masd_dps": 5.82,
+    },
+    "vision_snn": {
+        "attitude_rmse_deg": 2.17,
+        "attitude_masd_deg": 0.52,
+        "rate_rmse_dps": 15.03,
+        "rate_masd_dps": 4.04,
+    },
+}
+PAPER_NAMES = {
+    "vision": "Vision",
+    "vision_motor": "VisionMotor",
+    "vision_gyro": "VisionGyro",
+    "vision_ff": "VisionFF",
+    "vision_snn": "VisionSNN",
+}
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One of the paper's findings as a comparison: ``a`` RELATION ``b`` on ``figure`` (arena, fc)."""
+
+    text: str
+    a: str
+    relation: str  # "higher", "lower" or "similar"
+    b: str
+    figure: str
+
+
+TABLE1_FINDINGS = (
+    Finding(
+        "Memory matters: VisionFF's attitude error is higher than Vision's",
+        "vision_ff",
+        "higher",
+        "vision",
+        "attitude_rmse_deg",
+    ),
+    Finding(
+        "Memory matters for the rate too: VisionFF's rate error is higher than Vision's",
+        "vision_ff",
+        "higher",
+        "vision",
+        "rate_rmse_dps",
+    ),
+    Finding(
+        "Without memory the output is noisier: VisionFF's attitude MASD is higher than Vision's",
+        "vision_ff",
+        "higher",
+        "vision",
+        "attitude_masd_deg",
+    ),
+    Finding(
+        "A gyroscope input lowers the rate error: VisionGyro's below Vision's",
+        "vision_gyro",
+        "lower",
+        "vision",
+        "rate_rmse_dps",
+    ),
+    Finding(
+        "A gyroscope input leaves attitude about where it is: VisionGyro's about Vision's",
+        "vision_gyro",
+        "similar",
+        "vision",
+        "attitude_rmse_deg",
+    ),
+    Finding(
+        "Motor commands add little: VisionMotor's attitude error about Vision's",
+        "vision_motor",
+        "similar",
+        "vision",
+        "attitude_rmse_deg",
+    ),
+    Finding(
+        "The spiking network pays in attitude: VisionSNN's error is higher than Vision's",
+        "vision_snn",
+        "higher",
+        "vision",
+        "attitude_rmse_deg",
+    ),
+    Finding(
+        "The spiking network pays in rate: VisionSNN's error is higher than Vision's",
+        "vision_snn",
+        "higher",
+        "vision",
+        "rate_rmse_dps",
+    ),
+)
+
+
+# --------------------------------------------------------------------------------------------- collect
+
+
+def _relative(path: Path | str) -> str:
+    """``path`` relative to the repository root where it lies inside it, else as given."""
+    resolved = Path(path).resolve()
+    try:
+        return resolved.relative_to(REPOSITORY_ROOT).as_posix()
+    except ValueError:
+        return os.path.relpath(resolved, Path.cwd()) if Path(path).is_absolute() else str(path)
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), or ``unknown``."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text(encoding="utf-8").splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown"
+
+
+def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
+    """The results document of a finished study folder (see the module docstring)."""
+    from spiking_attitude.provenance import provenance
+
+    document_path = study_dir / "study.json"
+    if not document_path.is_file():
+        raise InputError(document_path, None, "the study.json of a finished run_study.py", "no such file")
+    study = read_study(study_file)
+    document = json.loads(document_path.read_text(encoding="utf-8"))
+    if document.get("study") != study.name:
+        raise InputError(
+            document_path, "study", f"the study {study.name!r} of {study_file}", document.get("study")
+        )
+    sets = resolve_test_sets(study, study_file)
+    runs = []
+    optim_sections = []
+    for name, run in document["runs"].items():
+        run_dir = study_dir / "runs" / name
+        config_path = run_dir / "config.yaml"
+        if not config_path.is_file():
+            raise InputError(config_path, None, "the run's recorded config", "no such file")
+        config = yaml.safe_load(config_path.read_text(encoding="utf-8"))
+        run_provenance = json.loads((run_dir / "provenance.json").read_text(encoding="utf-8"))
+        missing = [s for s in sets if s not in run["test"]]
+        if missing:
+            raise InputError(study_dir / "eval" / name, missing[0], "an evaluation of every test set", "none")
+        optim_sections.append(config["optim"])
+        runs.append(
+            {
+                "run": name,
+                "network": config["model"]["name"],
+                "options": config["model"].get("options", {}),
+                "seed": config["run"]["seed"],
+                "git_revision": run_provenance.get("git_revision"),
+                "precision": run_provenance.get("precision", {}).get("autocast"),
+                "cpu_features": run_provenance.get("precision", {}).get("cpu_features"),
+                "trained_steps": run["trained_steps"],
+                "checkpoint_step": run["step"],
+                "throughput": run.get("throughput"),
+                "validation": {"readings": run.get("readings"), "best": run.get("best_validation")},
+                "test": run["test"],
+            }
+        )
+    if not runs:
+        raise InputError(document_path, "runs", "at least one finished run", "none")
+    first = yaml.safe_load((study_dir / "runs" / runs[0]["run"] / "config.yaml").read_text(encoding="utf-8"))
+    shared_optim = {
+        k: v
+        for k, v in optim_sections[0].items()
+        if k not in ("max_steps",) and all(o.get(k) == v for o in optim_sections)
+    }
+    return {
+        "kind": kind,
+        "study": study.name,
+        "study_file": _relative(study_file),
+        "description": study.description,
+        "scale": {
+            "training_splits": _relative(study_dir / "runs" / runs[0]["run"] / first["data"]["splits"])
+            if first["data"].get("splits")
+            else None,
+            "resolution": first["model"].get("options", {}).get("resolution"),
+            "budget": document.get("budget"),
+            "initial_weights": first["model"].get("init"),
+        },
+        "recipe": {"base": _relative(study_file.parent / study.base), "optim": shared_optim},
+        "test_sets": {name: [_relative(f) for f in files] for name, files in sets.items()},
+        "commands": [
+            f"python experiments/run_study.py {_relative(study_file)} --out {_relative(study_dir)}",
+            f"python experiments/study_results.py collect {_relative(study_dir)} --study "
+            f"{_relative(study_file)} --kind {kind} --out experiments/results/{kind}.json",
+            "python experiments/study_results.py render --doc docs/results.md",
+        ],
+        "machine": {"cpu_model": cpu_model(), "threads": study.threads},
+        "provenance": {k: v for k, v in provenance().items() if k not in ("command", "created")},
+        "runs": sorted(
+            runs,
+            key=lambda r: (
+                list(PAPER_TABLE1).index(r["network"]) if r["network"] in PAPER_TABLE1 else 99,
+                r["seed"],
+            ),
+        ),
+    }
+
+
+# ---------------------------------------------------------------------------------------------- render
+
+
+def _by_network(results: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
+    grouped: dict[str, list[dict[str, Any]]] = {}
+    for run in results["runs"]:
+        grouped.setdefault(run["network"], []).append(run)
+    return grouped
+
+
+def _values(runs: list[dict[str, Any]], test_set: str, figure: str, labels: str = "fc") -> list[float]:
+    return [run["test"][test_set][labels][figure] for run in runs]
+
+
+def _ratio_values(runs: list[dict[str, Any]], test_set: str, figure: str, labels: str = "fc") -> list[float]:
+    return [
+        run["test"][test_set][labels][figure] / run["test"][test_set][labels]["reference"][figure]
+        for run in runs
+    ]
+
+
+def _spread(values: list[float], digits: int) -> str:
+    """One value, or the mean with the range over seeds."""
+    if len(values) == 1:
+        return f"{values[0]:.{digits}f}"
+    return f"{statistics.fmean(values):.{digits}f} [{min(values):.{digits}f}-{max(values):.{digits}f}]"
+
+
+def _overlap(a: list[float], b: list[float]) -> bool:
+    return min(a) <= max(b) and min(b) <= max(a)
+
+
+def finding_outcome(
+    finding: Finding, grouped: dict[str, list[dict[str, Any]]], test_set: str = "arena"
+) -> str:
+    """The outcome line of ``finding`` from the runs grouped by network."""
+    if finding.a not in grouped or finding.b not in grouped:
+        missing = finding.a if finding.a not in grouped else finding.b
+        return f"not testable here: `{missing}` was not run"
+    a = _values(grouped[finding.a], test_set, finding.figure)
+    b = _values(grouped[finding.b], test_set, finding.figure)
+    paper_a, paper_b = PAPER_TABLE1[finding.a][finding.figure], PAPER_TABLE1[finding.b][finding.figure]
+    numbers = f"ours {_spread(a, 2)} against {_spread(b, 2)}; paper {paper_a:.2f} against {paper_b:.2f}"
+    seeds = min(len(a), len(b))
+    if seeds < MIN_SEEDS:  # which way the numbers point, not a verdict
+        ratio = statistics.fmean(a) / statistics.fmean(b)
+        points = "higher" if ratio > 1.0 else "lower"
+        if finding.relation == "similar" and abs(ratio - 1.0) <= SIMILAR_WITHIN:
+            points = "similar"
+        direction = "as in the paper" if points == finding.relation else "not as in the paper"
+        plural = "s" if seeds != 1 else ""
+        return (
+            f"not yet a finding ({seeds} seed{plural}, {MIN_SEEDS} needed): {points} ({direction}), {numbers}"
+        )
+    if finding.relation == "similar":
+        verdict = (
+            "reproduced (the ranges overlap)" if _overlap(a, b) else "not reproduced (the ranges are apart)"
+        )
+    elif _overlap(a, b):
+        verdict = "not reproduced (the ranges overlap)"
+    else:
+        higher = min(a) > max(b)
+        verdict = (
+            "reproduced" if higher == (finding.relation == "higher") else "not reproduced (the other way)"
+        )
+    return f"{verdict} over {seeds} seeds: {numbers}"
+
+
+def _error_cell(runs: list[dict[str, Any]], test_set: str, figure: str, digits: int) -> str:
+    """RMSE with its ratio to the mean label's in brackets."""
+    ratio = _spread(_ratio_values(runs, test_set, figure), 2)
+    return f"{_spread(_values(runs, test_set, figure), digits)} ({ratio})"
+
+
+def _ratio_cell(runs: list[dict[str, Any]], test_set: str) -> str:
+    attitude = _spread(_ratio_values(runs, test_set, "attitude_rmse_deg"), 2)
+    return f"{attitude} / {_spread(_ratio_values(runs, test_set, 'rate_rmse_dps'), 2)}"
+
+
+def _paper_cell(network: str, rmse: str, masd: str) -> str:
+    paper = PAPER_TABLE1.get(network)
+    return f"{paper[rmse]:.2f} / {paper[masd]:.2f}" if paper else "-"
+
+
+def _header(results: dict[str, Any]) -> list[str]:
+    scale, optim = results["scale"], results["recipe"]["optim"]
+    budget = scale.get("budget") or {}
+    seeds = sorted({run["seed"] for run in results["runs"]})
+    start = "from scratch" if not scale.get("initial_weights") else f"from {scale['initial_weights']}"
+    precisions = ", ".join(sorted({str(run["precision"]) for run in results["runs"]}))
+    tests = ", ".join(f"{name} ({len(files)} files)" for name, files in results["test_sets"].items())
+    return [
+        f"Study `{results['study']}` (`{results['study_file']}`): {results['description']}",
+        "",
+        f"- Scale: {budget.get('cpu_minutes', 0):g} training CPU-minutes per run ({start}), "
+        f"{scale.get('resolution')} resolution, trained on `{scale.get('training_splits')}`; "
+        f"training seed{'s' if len(seeds) != 1 else ''} {', '.join(map(str, seeds))}.",
+        f"- Recipe: `{results['recipe']['base']}` (peak lr {optim.get('lr')}, "
+        f"schedule {optim.get('schedule')}, batch {optim.get('batch_size')}).",
+        f"- Machine: {results['machine']['cpu_model']}, {results['machine']['threads']} torch thread "
+        f"per run, autocast {precisions}; collected at git `{results['provenance']['git_revision'][:12]}`.",
+        f"- Test: {tests}, whole sequences without reset.",
+        "- Made by:",
+        "",
+        "```bash",
+        *results["commands"],
+        "```",
+    ]
+
+
+def _training_table(results: dict[str, Any], grouped: dict[str, list[dict[str, Any]]]) -> list[str]:
+    marks = list(results["runs"][0]["validation"]["readings"] or {})  # CPU-minute marks, as str
+    lines = [
+        "Training: optimiser steps the budget bought, frames per training CPU-second, and the validation "
+        "(flights of the training pool, attitude / rate ratio) at each CPU-minute mark.",
+        "",
+        "| network | seed | steps | frames per CPU-s | "
+        + "".join(f"validation at {float(m):g} CPU-min | " for m in marks)
+        + "best validation loss (step) |",
+        "|---|---|---|---|" + "---|" * len(marks) + "---|",
+    ]
+    for network, runs in grouped.items():
+        for run in runs:
+            readings = run["validation"]["readings"] or {}
+            cells = [
+                "-"
+                if not readings.get(m)
+                else f"{readings[m]['attitude_ratio']:.2f} / {readings[m]['rate_ratio']:.2f}"
+                for m in marks
+            ]
+            best = run["validation"]["best"]
+            cells.append("-" if not best else f"{best['loss']:.4f} ({int(best['step'])})")
+            frames = (run.get("throughput") or {}).get("frames_per_cpu_s", 0.0)
+            lines.append(
+                f"| `{network}` | {run['seed']} | {run['trained_steps']} | {frames:.0f} | "
+                + " | ".join(cells)
+                + " |"
+            )
+    return lines
+
+
+def render_table1(results: dict[str, Any]) -> str:
+    """The network comparison: arena beside the paper's Table 1, training, unseen scenes, findings."""
+    grouped = _by_network(results)
+    lines = [
+        *_header(results),
+        "",
+        "Arena (unseen east part), against `fc` labels. RMSE in deg and deg/s, in brackets the ratio to "
+        "the mean training label's RMSE; where a network has several seeds: mean [min-max].",
+        "",
+        "| network | seeds | paper: att. RMSE / MASD | paper: rate RMSE / MASD "
+        "| ours: att. RMSE (ratio) | att. MASD | ours: rate RMSE (ratio) | rate MASD |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for network, runs in grouped.items():
+        lines.append(
+            f"| {PAPER_NAMES.get(network, network)} (`{network}`) | {len(runs)} "
+            f"| {_paper_cell(network, 'attitude_rmse_deg', 'attitude_masd_deg')} "
+            f"| {_paper_cell(network, 'rate_rmse_dps', 'rate_masd_dps')} "
+            f"| {_error_cell(runs, 'arena', 'attitude_rmse_deg', 2)} "
+            f"| {_spread(_values(runs, 'arena', 'attitude_masd_deg'), 2)} "
+            f"| {_error_cell(runs, 'arena', 'rate_rmse_dps', 1)} "
+            f"| {_spread(_values(runs, 'arena', 'rate_masd_dps'), 1)} |"
+        )
+    lines += ["", *_training_table(results, grouped)]
+    others = [name for name in results["test_sets"] if name != "arena"]
+    if others:
+        lines += [
+            "",
+            "Unseen scenes: attitude / rate RMSE ratio to the mean training label's (`fc` labels).",
+            "",
+            "| network | " + " | ".join(others) + " |",
+            "|---|" + "---|" * len(others),
+        ]
+        for network, runs in grouped.items():
+            lines.append(f"| `{network}` | " + " | ".join(_ratio_cell(runs, s) for s in others) + " |")
+    lines += [
+        "",
+        f"The paper's findings (arena, `fc`): reproduced only with {MIN_SEEDS} or more training seeds per "
+        "network and ranges (min to max) apart in the paper's direction.",
+        "",
+    ]
+    lines += [f"- {finding.text}: {finding_outcome(finding, grouped)}." for finding in TABLE1_FINDINGS]
+    return "\n".join(lines)
+
+
+RENDERERS = {"table1": render_table1}
+BLOCK = re.compile(
+    r"(<!-- results: (?P<kind>[a-z0-9_]+) -->\n)(?P<body>.*?)(<!-- end results: (?P=kind) -->)", re.S
+)
+START = re.compile(r"<!-- results: ([a-z0-9_]+) -->")
+
+
+def render_document(text: str, results_dir: Path, doc: Path) -> str:
+    """``text`` with every results block replaced by the rendering of its JSON."""
+
+    def replace(match: re.Match) -> str:
+        kind = match.group("kind")
+        if kind not in RENDERERS:
+            raise InputError(doc, f"results: {kind}", f"one of {', '.join(RENDERERS)}", kind)
+        path = results_dir / f"{kind}.json"
+        if not path.is_file():
+            raise InputError(
+                path, None, f"the collected results of the block {kind!r} in {doc}", "no such file"
+            )
+        results = json.loads(path.read_text(encoding="utf-8"))
+        return match.group(1) + RENDERERS[kind](results) + "\n" + match.group(4)
+
+    blocks = [m.group("kind") for m in BLOCK.finditer(text)]
+    for kind in START.findall(text):
+        if kind not in blocks:
+            raise InputError(doc, f"results: {kind}", f"an end marker <!-- end results: {kind} -->", "none")
+    return BLOCK.sub(replace, text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    collect_parser = commands.add_parser("collect", help="a finished study folder into a results JSON")
+    collect_parser.add_argument("study_dir", type=Path)
+    collect_parser.add_argument("--study", type=Path, required=True, help="the study file it was run from")
+    collect_parser.add_argument("--kind", choices=KINDS, required=True)
+    collect_parser.add_argument("--out", type=Path, required=True)
+    render_parser = commands.add_parser("render", help="rewrite the results blocks of a document")
+    render_parser.add_argument("--doc", type=Path, required=True)
+    render_parser.add_argument("--results", type=Path, default=REPOSITORY_ROOT / "experiments" / "results")
+    render_parser.add_argument("--check", action="store_true", help="exit 1 when the document differs")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "collect":
+            results = collect(args.study_dir, args.study, args.kind)
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(args.out, json.dumps(results, indent=2) + "\n")
+            print(f"wrote {args.out} ({len(results['runs'])} runs)")
+            return 0
+        if not args.doc.is_file():
+            raise InputError(args.doc, None, "a Markdown document with results blocks", "no such file")
+        text = args.doc.read_text(encoding="utf-8")
+        rendered = render_document(text, args.results, args.doc)
+        if args.check:
+            if rendered != text:
+                print(
+                    f"{args.doc}: its results blocks differ from what {args.results} renders", file=sys.stderr
+                )
+                return 1
+            return 0
+        if rendered != text:
+            write_text_atomic(args.doc, rendered)
+        print(f"rendered {args.doc}")
+        return 0
+    except InputError as err:
+        print(f"study_results: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

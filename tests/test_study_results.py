@@ -1,0 +1,194 @@
+"""``experiments/study_results.py``: a finished study collected into a results JSON, the report rendered
+from it, the findings' verdicts, and the committed ``docs/results.md`` being what the committed JSON
+renders."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from experiments import run_study
+from experiments.study_results import (
+    MIN_SEEDS,
+    TABLE1_FINDINGS,
+    Finding,
+    finding_outcome,
+    main,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _runs(network: str, values: list[float], figure: str = "attitude_rmse_deg") -> list[dict]:
+    return [
+        {"network": network, "seed": s, "test": {"arena": {"fc": {figure: v}}}} for s, v in enumerate(values)
+    ]
+
+
+HIGHER = Finding("FF worse", "vision_ff", "higher", "vision", "attitude_rmse_deg")
+SIMILAR = Finding("motor same", "vision_motor", "similar", "vision", "attitude_rmse_deg")
+
+
+def test_a_finding_is_reproduced_only_with_enough_seeds_and_ranges_apart():
+    apart = {"vision_ff": _runs("vision_ff", [3.0, 3.2, 3.1]), "vision": _runs("vision", [2.0, 2.2, 2.1])}
+    assert finding_outcome(HIGHER, apart).startswith("reproduced over 3 seeds")
+    overlapping = {
+        "vision_ff": _runs("vision_ff", [3.0, 2.1, 3.1]),
+        "vision": _runs("vision", [2.0, 2.2, 2.1]),
+    }
+    assert finding_outcome(HIGHER, overlapping).startswith("not reproduced (the ranges overlap)")
+    reversed_ = {"vision_ff": _runs("vision_ff", [1.0, 1.1, 1.2]), "vision": _runs("vision", [2.0, 2.2, 2.1])}
+    assert finding_outcome(HIGHER, reversed_).startswith("not reproduced (the other way)")
+    one_seed = {"vision_ff": _runs("vision_ff", [3.0]), "vision": _runs("vision", [2.0, 2.2, 2.1])}
+    line = finding_outcome(HIGHER, one_seed)
+    assert line.startswith(f"not yet a finding (1 seed, {MIN_SEEDS} needed): higher (as in the paper)")
+    assert "paper 2.17 against 1.51" in line and "ours 3.00 against 2.10 [2.00-2.20]" in line
+    assert "not testable here: `vision_ff` was not run" == finding_outcome(
+        HIGHER, {"vision": apart["vision"]}
+    )
+
+
+def test_about_the_same_is_reproduced_where_the_ranges_overlap():
+    overlap = {
+        "vision_motor": _runs("vision_motor", [2.0, 2.3, 2.1]),
+        "vision": _runs("vision", [2.2, 2.4, 2.5]),
+    }
+    assert finding_outcome(SIMILAR, overlap).startswith("reproduced (the ranges overlap)")
+    apart = {
+        "vision_motor": _runs("vision_motor", [3.0, 3.3, 3.1]),
+        "vision": _runs("vision", [2.2, 2.4, 2.5]),
+    }
+    assert finding_outcome(SIMILAR, apart).startswith("not reproduced (the ranges are apart)")
+    one = {"vision_motor": _runs("vision_motor", [2.05]), "vision": _runs("vision", [2.0])}
+    assert "similar (as in the paper)" in finding_outcome(SIMILAR, one)
+    far = {"vision_motor": _runs("vision_motor", [2.5]), "vision": _runs("vision", [2.0])}
+    assert "higher (not as in the paper)" in finding_outcome(SIMILAR, far)
+
+
+def test_every_table1_finding_names_networks_of_the_paper():
+    from experiments.study_results import PAPER_TABLE1
+
+    for finding in TABLE1_FINDINGS:
+        assert finding.a in PAPER_TABLE1 and finding.b in PAPER_TABLE1
+        assert finding.relation in ("higher", "lower", "similar")
+
+
+@pytest.fixture
+def finished_study(tmp_path, make_recording, one_torch_thread):
+    for i in range(3):
+        make_recording(f"s{i}.h5", duration_s=1.0, width=160, height=120, event_rate=5e4, seed=i)
+    base = {
+        "model": {"name": "vision", "options": {"resolution": "quarter", "crop": [32, 24]}},
+        "data": {"train": ["s0.h5"], "val": ["s1.h5"]},
+        "optim": {"batch_size": 2, "max_steps": 3, "lr": 1e-3},
+        "validation": {"max_frames": 40},
+        "run": {"threads": 1, "progress": False, "checkpoint_every": 2},
+    }
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    spec = {
+        "name": "tiny_table1",
+        "description": "two networks",
+        "base": "base.yaml",
+        "runs": {"vision": {}, "vision_ff": {"model": {"name": "vision_ff"}}},
+        "test": {"arena": "s2.h5"},
+        "max_frames": 60,
+        "threads": 1,
+        "labels": ["fc", "gt"],
+    }
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    out = tmp_path / "study"
+    assert run_study.main([str(path), "--out", str(out), "--no-progress"]) == 0
+    return path, out
+
+
+@pytest.mark.slow
+def test_a_finished_study_is_collected_and_rendered_and_checked(tmp_path, finished_study, capsys):
+    path, out = finished_study
+    results_dir = tmp_path / "results"
+    assert (
+        main(
+            [
+                "collect",
+                str(out),
+                "--study",
+                str(path),
+                "--kind",
+                "table1",
+                "--out",
+                str(results_dir / "table1.json"),
+            ]
+        )
+        == 0
+    )
+    text = (results_dir / "table1.json").read_text()
+    results = json.loads(text)
+    assert {r["network"] for r in results["runs"]} == {"vision", "vision_ff"}
+    assert f'"{tmp_path}' not in text and f" {tmp_path}" not in text  # no absolute paths
+    study = json.loads((out / "study.json").read_text())
+    vision = next(r for r in results["runs"] if r["network"] == "vision")
+    assert (
+        vision["test"]["arena"]["fc"]["attitude_rmse_deg"]
+        == study["runs"]["vision"]["test"]["arena"]["fc"]["attitude_rmse_deg"]
+    )
+    assert vision["seed"] == 0 and vision["trained_steps"] == 3 and "gt" in vision["test"]["arena"]
+
+    doc = tmp_path / "doc.md"
+    doc.write_text(
+        "# Results\n\n<!-- results: table1 -->\nstale\n<!-- end results: table1 -->\n\nhand-written\n"
+    )
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir), "--check"]) == 1
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir)]) == 0
+    rendered = doc.read_text()
+    assert "stale" not in rendered and rendered.endswith("hand-written\n")
+    figure = vision["test"]["arena"]["fc"]["attitude_rmse_deg"]
+    assert f"| Vision (`vision`) | 1 | 1.51 / 0.27 | 10.65 / 2.57 | {figure:.2f} (" in rendered
+    assert (
+        "Memory matters: VisionFF's attitude error is higher than Vision's: not yet a finding (1 seed"
+        in rendered
+    )
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir), "--check"]) == 0
+    doc.write_text(rendered.replace(f"{figure:.2f} (", "9.99 ("))
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir), "--check"]) == 1
+
+
+def test_a_block_without_its_results_file_is_refused(tmp_path, capsys):
+    doc = tmp_path / "doc.md"
+    doc.write_text("<!-- results: table1 -->\n\n<!-- end results: table1 -->\n")
+    assert main(["render", "--doc", str(doc), "--results", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert "table1.json" in err and "no such file" in err
+    assert doc.read_text() == "<!-- results: table1 -->\n\n<!-- end results: table1 -->\n"  # untouched
+
+
+def test_a_study_folder_without_study_json_is_refused_naming_it(tmp_path, capsys):
+    study = tmp_path / "s.yaml"
+    study.write_text(
+        yaml.safe_dump({"name": "x", "base": "b.yaml", "runs": {"a": {}}, "test": {"arena": "*.h5"}})
+    )
+    assert (
+        main(
+            [
+                "collect",
+                str(tmp_path / "empty"),
+                "--study",
+                str(study),
+                "--kind",
+                "table1",
+                "--out",
+                str(tmp_path / "t.json"),
+            ]
+        )
+        == 2
+    )
+    assert "study.json" in capsys.readouterr().err and not (tmp_path / "t.json").exists()
+
+
+def test_a_block_without_its_end_marker_is_refused(tmp_path, capsys):
+    doc = tmp_path / "doc.md"
+    doc.write_text("<!-- results: table1 -->\nno end\n")
+    assert main(["render", "--doc", str(doc), "--results", str(tmp_path)]) == 2
+    assert "<!-- end results: table1 -->" in capsys.readouterr().err

@@ -192,3 +192,9 @@ def test_a_block_without_its_end_marker_is_refused(tmp_path, capsys):
     doc.write_text("<!-- results: table1 -->\nno end\n")
     assert main(["render", "--doc", str(doc), "--results", str(tmp_path)]) == 2
     assert "<!-- end results: table1 -->" in capsys.readouterr().err
+
+
+def test_the_committed_results_page_is_what_the_committed_results_render():
+    doc = ROOT / "docs" / "results.md"
+    assert "<!-- results: table1 -->" in doc.read_text()
+    assert main(["render", "--doc", str(doc), "--check"]) == 0

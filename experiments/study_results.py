@@ -375,8 +375,9 @@ def _header(results: dict[str, Any]) -> list[str]:
         f"- Machine: {results['machine']['cpu_model']}, {results['machine']['threads']} torch thread "
         f"per run, autocast {precisions}; collected at git `{results['provenance']['git_revision'][:12]}`.",
         f"- Test: {tests}, whole sequences without reset.",
-        "- Made by:",
+        "- Made by (not run by the docs tests: hours of training):",
         "",
+        "<!-- check: not-run -->",
         "```bash",
         *results["commands"],
         "```",

@@ -146,6 +146,11 @@ _FIGURES = (
 )
 
 
+def ratio_pair(reading: dict[str, float]) -> str:
+    """``att / rate``: a validation's attitude and rate ratios to the mean label, as the tables print them."""
+    return f"{reading['attitude_ratio']:.2f} / {reading['rate_ratio']:.2f}"
+
+
 def _mark_key(mark: float) -> str:
     return f"{mark:g}"
 

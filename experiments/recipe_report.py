@@ -26,7 +26,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from budget import curve, plot_curves, readings, train_throughput, validation_rows
+from budget import curve, plot_curves, ratio_pair, readings, train_throughput, validation_rows
 
 from spiking_attitude.errors import InputError
 from spiking_attitude.train.run_dir import write_text_atomic
@@ -57,7 +57,7 @@ def read_readings(path: Path) -> dict[str, list[dict[str, float]]]:
 
 def _cell(reading: dict[str, float]) -> str:
     """``att / rate (at CPU-min)``: the CPU-minutes say which validation a mark's figure is."""
-    return f"{reading['attitude_ratio']:.2f} / {reading['rate_ratio']:.2f} ({reading['cpu_minutes']:.0f})"
+    return f"{ratio_pair(reading)} ({reading['cpu_minutes']:.0f})"
 
 
 def table(lines: dict[str, dict], marks: list[float]) -> str:
@@ -70,11 +70,7 @@ def table(lines: dict[str, dict], marks: list[float]) -> str:
             r = line["readings"].get(f"{mark:g}")
             cells.append(_cell(r) if r else "")
         best = min(line["rows"], key=lambda r: r["attitude_ratio"], default=None)
-        cells.append(
-            f"{best['attitude_ratio']:.2f} / {best['rate_ratio']:.2f} ({best['cpu_s'] / 60:.0f})"
-            if best
-            else ""
-        )
+        cells.append(f"{ratio_pair(best)} ({best['cpu_s'] / 60:.0f})" if best else "")
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 

@@ -130,6 +130,7 @@ def write_run_configs(
 
     With a ``budget`` and ``calibrate``, every run's CPU time per step is measured (once: kept in
     ``out/configs/<run>.calibration.json``) and its ``max_steps`` and validation cadence set from it.
+    A run that differs from an already calibrated one in ``run.seed`` alone takes that calibration.
     """
     from experiments import budget as fixed_budget
     from spiking_attitude.train import load_config
@@ -158,9 +159,11 @@ def write_run_configs(
         marker = out / "configs" / f"{name}.calibration.json"
         calibration = fixed_budget.read_calibration(marker)
         if calibration is None:
-            print(f"[study {study.name}] measuring the CPU time per step of {name}", file=sys.stderr)
-            seconds = fixed_budget.step_cpu_seconds(configs[name], steps=b.calibration_steps)
-            calibration = {"seconds_per_step": seconds, "steps": b.calibration_steps}
+            calibration = _seed_sibling_calibration(study, path, out, name)
+            if calibration is None:
+                print(f"[study {study.name}] measuring the CPU time per step of {name}", file=sys.stderr)
+                seconds = fixed_budget.step_cpu_seconds(configs[name], steps=b.calibration_steps)
+                calibration = {"seconds_per_step": seconds, "steps": b.calibration_steps}
             write_text_atomic(marker, json.dumps(calibration))
         sized = fixed_budget.budget_overrides(
             calibration["seconds_per_step"], b.cpu_minutes, b.validate_every_cpu_minutes
@@ -176,6 +179,31 @@ def write_run_configs(
         )
         configs[name] = load_config(target, check_data_files)
     return configs
+
+
+def _without_seed(overrides: dict[str, Any]) -> dict[str, Any]:
+    """A run's overrides less ``run.seed``: what its CPU time per step depends on."""
+    plain = json.loads(json.dumps(overrides))
+    run = plain.get("run", {})
+    run.pop("seed", None)
+    if not run:
+        plain.pop("run", None)
+    return plain
+
+
+def _seed_sibling_calibration(study: StudyConfig, path: Path, out: Path, name: str) -> dict[str, Any] | None:
+    """The calibration of another run of the study that differs from ``name`` in ``run.seed`` alone,
+    if one was measured: seed rows then differ in the seed only, not also in a measurement's noise
+    (which sets ``max_steps`` and with it the schedule)."""
+    from experiments import budget as fixed_budget
+
+    own = _without_seed(_run_overrides(study, path, name))
+    for other in study.runs:
+        if other != name and _without_seed(_run_overrides(study, path, other)) == own:
+            found = fixed_budget.read_calibration(out / "configs" / f"{other}.calibration.json")
+            if found is not None:
+                return found
+    return None
 
 
 def _run_overrides(study: StudyConfig, path: Path, name: str) -> dict[str, Any]:
@@ -345,6 +373,8 @@ def study_table(study: StudyConfig, document: dict[str, Any]) -> str:
 
 def budget_table(study: StudyConfig, document: dict[str, Any]) -> list[str]:
     """Markdown lines: throughput and the validation ratios at each CPU-minute mark, per run."""
+    from experiments import budget as fixed_budget
+
     b = study.budget
     marks = [f"{m:g}" for m in b.readings]
     lines = [
@@ -362,12 +392,12 @@ def budget_table(study: StudyConfig, document: dict[str, Any]) -> list[str]:
         cells = []
         for m in marks:
             r = (run.get("readings") or {}).get(m)
-            cells.append("-" if r is None else f"{r['attitude_ratio']:.2f} / {r['rate_ratio']:.2f}")
+            cells.append("-" if r is None else fixed_budget.ratio_pair(r))
         best = run.get("best_validation")
         best_cell = (
             "-"
             if not best or "attitude_ratio" not in best
-            else f"{best['attitude_ratio']:.2f} / {best['rate_ratio']:.2f} ({best['cpu_s'] / 60:.0f})"
+            else f"{fixed_budget.ratio_pair(best)} ({best['cpu_s'] / 60:.0f})"
         )
         lines.append(
             f"| `{name}` | {t.get('frames_per_cpu_s', float('nan')):.0f} | {t.get('steps', '-')} | "

@@ -43,14 +43,14 @@ from typing import Any
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from experiments.budget import ratio_pair
 from experiments.run_study import read_study, resolve_test_sets
 from spiking_attitude.errors import InputError
+from spiking_attitude.provenance import REPOSITORY_ROOT
 from spiking_attitude.train.run_dir import write_text_atomic
 
-REPOSITORY_ROOT = Path(__file__).resolve().parent.parent
 MIN_SEEDS = 3
 SIMILAR_WITHIN = 0.1  # with fewer seeds, "about the same" means means within 10 % of each other
-FIGURES = ("attitude_rmse_deg", "attitude_masd_deg", "rate_rmse_dps", "rate_masd_dps")
 KINDS = ("table1",)
 
 # The paper's Table 1 (real flights, unseen part of its training arena, half resolution).
@@ -170,12 +170,12 @@ TABLE1_FINDINGS = (
 
 
 def _relative(path: Path | str) -> str:
-    """``path`` relative to the repository root where it lies inside it, else as given."""
+    """``path`` relative to the repository root where it lies inside it, else to the working folder."""
     resolved = Path(path).resolve()
     try:
         return resolved.relative_to(REPOSITORY_ROOT).as_posix()
     except ValueError:
-        return os.path.relpath(resolved, Path.cwd()) if Path(path).is_absolute() else str(path)
+        return os.path.relpath(resolved, Path.cwd())
 
 
 def cpu_model() -> str:
@@ -203,8 +203,7 @@ def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
             document_path, "study", f"the study {study.name!r} of {study_file}", document.get("study")
         )
     sets = resolve_test_sets(study, study_file)
-    runs = []
-    optim_sections = []
+    runs, configs = [], []
     for name, run in document["runs"].items():
         run_dir = study_dir / "runs" / name
         config_path = run_dir / "config.yaml"
@@ -215,7 +214,7 @@ def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
         missing = [s for s in sets if s not in run["test"]]
         if missing:
             raise InputError(study_dir / "eval" / name, missing[0], "an evaluation of every test set", "none")
-        optim_sections.append(config["optim"])
+        configs.append(config)
         runs.append(
             {
                 "run": name,
@@ -234,11 +233,11 @@ def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
         )
     if not runs:
         raise InputError(document_path, "runs", "at least one finished run", "none")
-    first = yaml.safe_load((study_dir / "runs" / runs[0]["run"] / "config.yaml").read_text(encoding="utf-8"))
+    first = configs[0]
     shared_optim = {
         k: v
-        for k, v in optim_sections[0].items()
-        if k not in ("max_steps",) and all(o.get(k) == v for o in optim_sections)
+        for k, v in first["optim"].items()
+        if k != "max_steps" and all(c["optim"].get(k) == v for c in configs)
     }
     return {
         "kind": kind,
@@ -283,14 +282,15 @@ def _by_network(results: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
     return grouped
 
 
-def _values(runs: list[dict[str, Any]], test_set: str, figure: str, labels: str = "fc") -> list[float]:
-    return [run["test"][test_set][labels][figure] for run in runs]
+def _values(runs: list[dict[str, Any]], test_set: str, figure: str) -> list[float]:
+    """``figure`` against the ``fc`` labels, one value per run."""
+    return [run["test"][test_set]["fc"][figure] for run in runs]
 
 
-def _ratio_values(runs: list[dict[str, Any]], test_set: str, figure: str, labels: str = "fc") -> list[float]:
+def _ratio_values(runs: list[dict[str, Any]], test_set: str, figure: str) -> list[float]:
+    """``figure`` over the mean-label predictor's, one value per run."""
     return [
-        run["test"][test_set][labels][figure] / run["test"][test_set][labels]["reference"][figure]
-        for run in runs
+        run["test"][test_set]["fc"][figure] / run["test"][test_set]["fc"]["reference"][figure] for run in runs
     ]
 
 
@@ -398,12 +398,7 @@ def _training_table(results: dict[str, Any], grouped: dict[str, list[dict[str, A
     for network, runs in grouped.items():
         for run in runs:
             readings = run["validation"]["readings"] or {}
-            cells = [
-                "-"
-                if not readings.get(m)
-                else f"{readings[m]['attitude_ratio']:.2f} / {readings[m]['rate_ratio']:.2f}"
-                for m in marks
-            ]
+            cells = [ratio_pair(readings[m]) if readings.get(m) else "-" for m in marks]
             best = run["validation"]["best"]
             cells.append("-" if not best else f"{best['loss']:.4f} ({int(best['step'])})")
             frames = (run.get("throughput") or {}).get("frames_per_cpu_s", 0.0)

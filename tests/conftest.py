@@ -125,6 +125,27 @@ def make_recording(tmp_path):
     return make
 
 
+@pytest.fixture
+def tiny_study_base(tmp_path, make_recording) -> Path:
+    """``base.yaml`` of a study on three 1 s recordings ``s0.h5`` (train), ``s1.h5`` (validation) and
+    ``s2.h5`` (for a test set), all in ``tmp_path``: `vision` at a 32x24 crop, batch 2, for the
+    tests of ``experiments/run_study.py`` and of what reads its output."""
+    import yaml
+
+    for i in range(3):
+        make_recording(f"s{i}.h5", duration_s=1.0, width=160, height=120, event_rate=5e4, seed=i)
+    base = {
+        "model": {"name": "vision", "options": {"resolution": "quarter", "crop": [32, 24]}},
+        "data": {"train": ["s0.h5"], "val": ["s1.h5"]},
+        "optim": {"batch_size": 2, "max_steps": 50, "lr": 1e-3},
+        "validation": {"max_frames": 40},
+        "run": {"threads": 1, "progress": False, "checkpoint_every": 2},
+    }
+    path = tmp_path / "base.yaml"
+    path.write_text(yaml.safe_dump(base))
+    return path
+
+
 @pytest.fixture(scope="session")
 def real_data() -> Path:
     if not REAL_DATA.is_dir():

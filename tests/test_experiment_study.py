@@ -18,17 +18,7 @@ STUDIES = sorted((Path(__file__).resolve().parents[1] / "experiments" / "studies
 
 
 @pytest.fixture
-def study(tmp_path, make_recording):
-    for i in range(3):
-        make_recording(f"s{i}.h5", duration_s=1.0, width=160, height=120, event_rate=5e4, seed=i)
-    base = {
-        "model": {"name": "vision", "options": {"resolution": "quarter", "crop": [32, 24]}},
-        "data": {"train": ["s0.h5"], "val": ["s1.h5"]},
-        "optim": {"batch_size": 2, "max_steps": 50, "lr": 1e-3},
-        "validation": {"max_frames": 40},
-        "run": {"threads": 1, "progress": False, "checkpoint_every": 2},
-    }
-    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+def study(tmp_path, tiny_study_base):
     spec = {
         "name": "tiny",
         "description": "two networks",
@@ -119,6 +109,24 @@ def test_a_budget_study_sizes_runs_by_cpu_time_and_reads_validation_at_marks(tmp
     before = (out / "configs" / "gru.yaml").read_text()
     assert main([str(path), "--out", str(out), "--no-progress"]) == 0
     assert (out / "configs" / "gru.yaml").read_text() == before
+
+
+def test_a_seed_row_takes_the_calibration_of_the_row_it_repeats(tmp_path, study, capsys):
+    """Rows that differ in run.seed alone get one measurement, so their schedules are the same."""
+    spec = yaml.safe_load(study.read_text())
+    spec.pop("test")
+    spec["runs"]["gru_s1"] = {"run": {"seed": 1}}
+    spec["budget"] = {"cpu_minutes": 0.05, "calibration_steps": 2, "readings": [0.05]}
+    path = tmp_path / "seeds.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    out = tmp_path / "out"
+    configs = write_run_configs(read_study(path), path, out, None, None, calibrate=True)
+    measured = capsys.readouterr().err
+    assert "per step of gru\n" in measured and "per step of ff\n" in measured and "gru_s1" not in measured
+    calibration = (out / "configs" / "gru.calibration.json").read_text()
+    assert (out / "configs" / "gru_s1.calibration.json").read_text() == calibration
+    assert configs["gru_s1"].optim.max_steps == configs["gru"].optim.max_steps
+    assert (configs["gru_s1"].run.seed, configs["gru"].run.seed) == (1, 0)
 
 
 def test_paths_in_a_runs_overrides_are_relative_to_the_study_file(tmp_path, study):

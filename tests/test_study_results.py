@@ -77,21 +77,12 @@ def test_every_table1_finding_names_networks_of_the_paper():
 
 
 @pytest.fixture
-def finished_study(tmp_path, make_recording, one_torch_thread):
-    for i in range(3):
-        make_recording(f"s{i}.h5", duration_s=1.0, width=160, height=120, event_rate=5e4, seed=i)
-    base = {
-        "model": {"name": "vision", "options": {"resolution": "quarter", "crop": [32, 24]}},
-        "data": {"train": ["s0.h5"], "val": ["s1.h5"]},
-        "optim": {"batch_size": 2, "max_steps": 3, "lr": 1e-3},
-        "validation": {"max_frames": 40},
-        "run": {"threads": 1, "progress": False, "checkpoint_every": 2},
-    }
-    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+def finished_study(tmp_path, tiny_study_base, one_torch_thread):
     spec = {
         "name": "tiny_table1",
         "description": "two networks",
-        "base": "base.yaml",
+        "base": tiny_study_base.name,
+        "common": {"optim": {"max_steps": 3}},
         "runs": {"vision": {}, "vision_ff": {"model": {"name": "vision_ff"}}},
         "test": {"arena": "s2.h5"},
         "max_frames": 60,

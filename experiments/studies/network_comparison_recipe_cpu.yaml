@@ -13,13 +13,10 @@
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_recipe_cpu_30min.yaml --out data/recipe_cpu_30min --workers 2
 #   spiking-attitude simulate-dataset --config experiments/configs/dataset_heldout_quarter.yaml --out data/heldout_quarter
 #   python experiments/run_study.py experiments/studies/network_comparison_recipe_cpu.yaml --out studies/network_comparison_recipe_cpu [--only RUN ...]
-# Rows `<network>_s1` and `_s2` repeat
-# each network with training seeds 1 and 2 (same data), for the spread a finding needs
-# (experiments/study_results.py: three seeds, ranges apart); run them with --only. So that a seed row
-# differs from its network's first row in the seed alone (not also in a calibration's noise, which
-# sets max_steps and with it the schedule), copy that row's calibration first:
-#   for n in vision vision_motor vision_gyro vision_ff vision_snn; do for s in s1 s2; do
-#     cp studies/network_comparison_recipe_cpu/configs/$n.calibration.json studies/network_comparison_recipe_cpu/configs/${n}_$s.calibration.json; done; done
+# Rows `<network>_s1` and `_s2` repeat each network with training seeds 1 and 2 (same data), for the
+# spread a finding needs (experiments/study_results.py: three seeds, ranges apart); run them with
+# --only. A seed row takes the calibration of the row it repeats (run_study.py), so the two differ in
+# the seed alone, not also in a measurement's noise (which sets max_steps and with it the schedule).
 name: network_comparison_recipe_cpu
 description: The paper's five networks from scratch with the CPU recipe, 30 CPU-minutes each on 30 minutes of west-arena flight, scored on the held-out flights.
 base: ../configs/train_vision_recipe_next.yaml

@@ -197,13 +197,27 @@ def _seed_sibling_calibration(study: StudyConfig, path: Path, out: Path, name: s
     (which sets ``max_steps`` and with it the schedule)."""
     from experiments import budget as fixed_budget
 
-    own = _without_seed(_run_overrides(study, path, name))
-    for other in study.runs:
-        if other != name and _without_seed(_run_overrides(study, path, other)) == own:
-            found = fixed_budget.read_calibration(out / "configs" / f"{other}.calibration.json")
-            if found is not None:
-                return found
+    for other in seed_siblings(study, path, name):
+        found = fixed_budget.read_calibration(out / "configs" / f"{other}.calibration.json")
+        if found is not None:
+            return found
     return None
+
+
+def seed_siblings(study: StudyConfig, path: Path, name: str) -> list[str]:
+    """The other runs of the study that differ from ``name`` in ``run.seed`` alone, in study order."""
+    own = _without_seed(_run_overrides(study, path, name))
+    return [
+        other
+        for other in study.runs
+        if other != name and _without_seed(_run_overrides(study, path, other)) == own
+    ]
+
+
+def seed_variant(study: StudyConfig, path: Path, name: str) -> str:
+    """The variant ``name`` is a training seed of: the first run of the study (in its order) with the
+    same fields but ``run.seed``, which may be ``name`` itself. Results group runs by it."""
+    return next((other for other in study.runs if other in (name, *seed_siblings(study, path, name))), name)
 
 
 def _run_overrides(study: StudyConfig, path: Path, name: str) -> dict[str, Any]:

@@ -4,7 +4,7 @@
     python experiments/study_results.py collect studies/network_comparison_recipe_cpu \
         --study experiments/studies/network_comparison_recipe_cpu.yaml --kind table1 \
         --out experiments/results/table1.json
-    python experiments/study_results.py render --doc docs/results.md          # rewrite its sections
+    python experiments/study_results.py render --doc docs/results.md          # rewrite its sections and plots
     python experiments/study_results.py render --doc docs/results.md --check  # exit 1 if they differ
 
 ``collect`` reads what ``experiments/run_study.py`` left in a study folder (``study.json``, each run's
@@ -44,14 +44,16 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from experiments.budget import ratio_pair
-from experiments.run_study import read_study, resolve_test_sets
+from experiments.run_study import read_study, resolve_test_sets, seed_variant
 from spiking_attitude.errors import InputError
 from spiking_attitude.provenance import REPOSITORY_ROOT
 from spiking_attitude.train.run_dir import write_text_atomic
 
 MIN_SEEDS = 3
 SIMILAR_WITHIN = 0.1  # with fewer seeds, "about the same" means means within 10 % of each other
-KINDS = ("table1",)
+KINDS = ("table1", "fov")
+TRAINING_SCENE = "arena"  # the unseen part of the scene the networks were trained in
+INCREASE = "_increase"  # a figure name ending in it: the relative increase from the training scene
 
 # The paper's Table 1 (real flights, unseen part of its training arena, half resolution).
 PAPER_TABLE1 = {
@@ -97,13 +99,16 @@ PAPER_NAMES = {
 
 @dataclass(frozen=True)
 class Finding:
-    """One of the paper's findings as a comparison: ``a`` RELATION ``b`` on ``figure`` (arena, fc)."""
+    """One of the paper's findings as a comparison of two variants (study rows, their seed rows
+    pooled): ``a`` RELATION ``b`` on ``figure`` in ``test_set`` (``fc`` labels). A figure ending in
+    ``_increase`` is the relative increase of that figure from the training scene (``arena``)."""
 
     text: str
     a: str
     relation: str  # "higher", "lower" or "similar"
     b: str
     figure: str
+    test_set: str = "arena"
 
 
 TABLE1_FINDINGS = (
@@ -166,6 +171,59 @@ TABLE1_FINDINGS = (
 )
 
 
+# The paper's field-of-view study (its Fig. 5) as comparisons of the rows of
+# experiments/studies/field_of_view_recipe_cpu.yaml: `full` (the whole view), `crop` (a centre crop
+# without the horizon-like cues of the periphery), `crop_ff` (that crop without memory).
+HORIZON_SCENES = ("arena", "office", "outdoor")
+NEW_SCENES = ("office", "outdoor", "poster")
+FOV_FINDINGS = (
+    *(
+        Finding(
+            f"Where horizon-like cues exist the whole view wins: in the {scene} the crop's attitude error "
+            "is higher than the full view's",
+            "crop",
+            "higher",
+            "full",
+            "attitude_rmse_deg",
+            scene,
+        )
+        for scene in HORIZON_SCENES
+    ),
+    Finding(
+        "On the rotation-only poster the crop wins: its attitude error is lower than the full view's",
+        "crop",
+        "lower",
+        "full",
+        "attitude_rmse_deg",
+        "poster",
+    ),
+    *(
+        Finding(
+            f"The crop's error grows less away from the training scene: its relative attitude increase "
+            f"from the arena to the {scene} is lower than the full view's",
+            "crop",
+            "lower",
+            "full",
+            "attitude_rmse_deg" + INCREASE,
+            scene,
+        )
+        for scene in NEW_SCENES
+    ),
+    *(
+        Finding(
+            f"The crop without memory is poor: in the {scene} its attitude error is higher than the "
+            "crop's with memory",
+            "crop_ff",
+            "higher",
+            "crop",
+            "attitude_rmse_deg",
+            scene,
+        )
+        for scene in (TRAINING_SCENE, *NEW_SCENES)
+    ),
+)
+
+
 # --------------------------------------------------------------------------------------------- collect
 
 
@@ -218,6 +276,7 @@ def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
         runs.append(
             {
                 "run": name,
+                "variant": seed_variant(study, study_file, name),
                 "network": config["model"]["name"],
                 "options": config["model"].get("options", {}),
                 "seed": config["run"]["seed"],
@@ -262,28 +321,29 @@ def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
         ],
         "machine": {"cpu_model": cpu_model(), "threads": study.threads},
         "provenance": {k: v for k, v in provenance().items() if k not in ("command", "created")},
-        "runs": sorted(
-            runs,
-            key=lambda r: (
-                list(PAPER_TABLE1).index(r["network"]) if r["network"] in PAPER_TABLE1 else 99,
-                r["seed"],
-            ),
-        ),
+        "runs": sorted(runs, key=lambda r: (list(study.runs).index(r["variant"]), r["seed"])),
     }
 
 
 # ---------------------------------------------------------------------------------------------- render
 
 
-def _by_network(results: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
+def _by_variant(results: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
+    """The runs grouped by the study row they repeat (a row and its seed rows), in study order."""
     grouped: dict[str, list[dict[str, Any]]] = {}
     for run in results["runs"]:
-        grouped.setdefault(run["network"], []).append(run)
+        grouped.setdefault(run["variant"], []).append(run)
     return grouped
 
 
 def _values(runs: list[dict[str, Any]], test_set: str, figure: str) -> list[float]:
-    """``figure`` against the ``fc`` labels, one value per run."""
+    """``figure`` against the ``fc`` labels, one value per run; ``<figure>_increase`` is its relative
+    increase from the training scene, ``figure(test_set) / figure(arena) - 1``."""
+    if figure.endswith(INCREASE):
+        base = figure[: -len(INCREASE)]
+        return [
+            run["test"][test_set]["fc"][base] / run["test"][TRAINING_SCENE]["fc"][base] - 1.0 for run in runs
+        ]
     return [run["test"][test_set]["fc"][figure] for run in runs]
 
 
@@ -305,17 +365,23 @@ def _overlap(a: list[float], b: list[float]) -> bool:
     return min(a) <= max(b) and min(b) <= max(a)
 
 
-def finding_outcome(
-    finding: Finding, grouped: dict[str, list[dict[str, Any]]], test_set: str = "arena"
-) -> str:
-    """The outcome line of ``finding`` from the runs grouped by network."""
+def finding_outcome(finding: Finding, grouped: dict[str, list[dict[str, Any]]]) -> str:
+    """The outcome line of ``finding`` from the runs grouped by variant (the paper's numbers where
+    its Table 1 has them)."""
     if finding.a not in grouped or finding.b not in grouped:
         missing = finding.a if finding.a not in grouped else finding.b
         return f"not testable here: `{missing}` was not run"
-    a = _values(grouped[finding.a], test_set, finding.figure)
-    b = _values(grouped[finding.b], test_set, finding.figure)
-    paper_a, paper_b = PAPER_TABLE1[finding.a][finding.figure], PAPER_TABLE1[finding.b][finding.figure]
-    numbers = f"ours {_spread(a, 2)} against {_spread(b, 2)}; paper {paper_a:.2f} against {paper_b:.2f}"
+    needed = (finding.test_set, TRAINING_SCENE) if finding.figure.endswith(INCREASE) else (finding.test_set,)
+    for scene in needed:
+        if any(scene not in run["test"] for run in grouped[finding.a] + grouped[finding.b]):
+            return f"not testable here: the study has no `{scene}` test set"
+    a = _values(grouped[finding.a], finding.test_set, finding.figure)
+    b = _values(grouped[finding.b], finding.test_set, finding.figure)
+    numbers = f"ours {_spread(a, 2)} against {_spread(b, 2)}"
+    paper_a = PAPER_TABLE1.get(finding.a, {}).get(finding.figure)
+    paper_b = PAPER_TABLE1.get(finding.b, {}).get(finding.figure)
+    if paper_a is not None and paper_b is not None:
+        numbers += f"; paper {paper_a:.2f} against {paper_b:.2f}"
     seeds = min(len(a), len(b))
     if seeds < MIN_SEEDS:  # which way the numbers point, not a verdict
         ratio = statistics.fmean(a) / statistics.fmean(b)
@@ -384,18 +450,20 @@ def _header(results: dict[str, Any]) -> list[str]:
     ]
 
 
-def _training_table(results: dict[str, Any], grouped: dict[str, list[dict[str, Any]]]) -> list[str]:
+def _training_table(
+    results: dict[str, Any], grouped: dict[str, list[dict[str, Any]]], column: str = "network"
+) -> list[str]:
     marks = list(results["runs"][0]["validation"]["readings"] or {})  # CPU-minute marks, as str
     lines = [
         "Training: optimiser steps the budget bought, frames per training CPU-second, and the validation "
         "(flights of the training pool, attitude / rate ratio) at each CPU-minute mark.",
         "",
-        "| network | seed | steps | frames per CPU-s | "
+        f"| {column} | seed | steps | frames per CPU-s | "
         + "".join(f"validation at {float(m):g} CPU-min | " for m in marks)
         + "best validation loss (step) |",
         "|---|---|---|---|" + "---|" * len(marks) + "---|",
     ]
-    for network, runs in grouped.items():
+    for variant, runs in grouped.items():
         for run in runs:
             readings = run["validation"]["readings"] or {}
             cells = [ratio_pair(readings[m]) if readings.get(m) else "-" for m in marks]
@@ -403,7 +471,7 @@ def _training_table(results: dict[str, Any], grouped: dict[str, list[dict[str, A
             cells.append("-" if not best else f"{best['loss']:.4f} ({int(best['step'])})")
             frames = (run.get("throughput") or {}).get("frames_per_cpu_s", 0.0)
             lines.append(
-                f"| `{network}` | {run['seed']} | {run['trained_steps']} | {frames:.0f} | "
+                f"| `{variant}` | {run['seed']} | {run['trained_steps']} | {frames:.0f} | "
                 + " | ".join(cells)
                 + " |"
             )
@@ -412,7 +480,7 @@ def _training_table(results: dict[str, Any], grouped: dict[str, list[dict[str, A
 
 def render_table1(results: dict[str, Any]) -> str:
     """The network comparison: arena beside the paper's Table 1, training, unseen scenes, findings."""
-    grouped = _by_network(results)
+    grouped = _by_variant(results)
     lines = [
         *_header(results),
         "",
@@ -455,7 +523,101 @@ def render_table1(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-RENDERERS = {"table1": render_table1}
+def _variant_label(runs: list[dict[str, Any]]) -> str:
+    """``network`` and, where the runs see a centre crop, its size."""
+    crop = runs[0]["options"].get("crop")
+    return f"`{runs[0]['network']}`" + (f", crop {crop[0]}x{crop[1]}" if crop else ", whole view")
+
+
+def render_fov(results: dict[str, Any]) -> str:
+    """The field-of-view study: errors per scene and variant, their increase from the training scene,
+    the plot, training, findings."""
+    grouped = _by_variant(results)
+    scenes = list(results["test_sets"])
+    new_scenes = [s for s in scenes if s != TRAINING_SCENE]
+    lines = [*_header(results), ""]
+    for figure, unit, digits in (("attitude_rmse_deg", "deg", 2), ("rate_rmse_dps", "deg/s", 1)):
+        what = "Attitude" if figure.startswith("attitude") else "Rate"
+        lines += [
+            f"{what} RMSE in {unit} against `fc` labels per scene (the arena's is its unseen east part), "
+            "in brackets the ratio to the mean training label's; where a row has several seeds: mean "
+            "[min-max].",
+            "",
+            "| row | network, view | seeds | " + " | ".join(scenes) + " |",
+            "|---|---|---|" + "---|" * len(scenes),
+        ]
+        for variant, runs in grouped.items():
+            cells = [_error_cell(runs, scene, figure, digits) for scene in scenes]
+            lines.append(
+                f"| `{variant}` | {_variant_label(runs)} | {len(runs)} | " + " | ".join(cells) + " |"
+            )
+        lines.append("")
+    if TRAINING_SCENE in scenes and new_scenes:
+        lines += [
+            f"Relative increase from the training scene ({TRAINING_SCENE}), attitude / rate RMSE: "
+            "`0.50` is 50 % more error than in the arena.",
+            "",
+            "| row | " + " | ".join(new_scenes) + " |",
+            "|---|" + "---|" * len(new_scenes),
+        ]
+        for variant, runs in grouped.items():
+            cells = [
+                f"{_spread(_values(runs, scene, 'attitude_rmse_deg' + INCREASE), 2)} / "
+                f"{_spread(_values(runs, scene, 'rate_rmse_dps' + INCREASE), 2)}"
+                for scene in new_scenes
+            ]
+            lines.append(f"| `{variant}` | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += [
+        f"![Attitude and rate RMSE per scene and row]({FIGURE_FOLDER}/fov.png)",
+        "",
+        *_training_table(results, grouped, column="row"),
+        "",
+        f"The paper's findings (its Fig. 5; attitude, `fc`): reproduced only with {MIN_SEEDS} or more "
+        "training seeds per row and ranges (min to max) apart in the paper's direction.",
+        "",
+    ]
+    lines += [f"- {finding.text}: {finding_outcome(finding, grouped)}." for finding in FOV_FINDINGS]
+    return "\n".join(lines)
+
+
+def plot_fov(results: dict[str, Any], path: Path) -> None:
+    """Bars of attitude and rate RMSE per scene and row (mean over seeds, whiskers min to max)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    grouped = _by_variant(results)
+    scenes = list(results["test_sets"])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    width = 0.8 / max(len(grouped), 1)
+    for ax, figure, unit in zip(axes, ("attitude_rmse_deg", "rate_rmse_dps"), ("deg", "deg/s"), strict=True):
+        for i, (variant, runs) in enumerate(grouped.items()):
+            per_scene = [_values(runs, scene, figure) for scene in scenes]
+            means = [statistics.fmean(v) for v in per_scene]
+            spread = [
+                [m - min(v) for m, v in zip(means, per_scene)],
+                [max(v) - m for m, v in zip(means, per_scene)],
+            ]
+            xs = [j + (i - (len(grouped) - 1) / 2) * width for j in range(len(scenes))]
+            ax.bar(xs, means, width, yerr=spread, capsize=2, label=f"{variant} ({len(runs)} seed(s))")
+        ax.set_xticks(range(len(scenes)), scenes)
+        ax.set_ylabel(f"{'attitude' if figure.startswith('attitude') else 'rate'} RMSE ({unit})")
+        ax.grid(axis="y", alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"study {results['study']}: field of view")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+FIGURE_FOLDER = "img"  # the plots of a document lie in this folder beside it
+RENDERERS = {"table1": render_table1, "fov": render_fov}
+PLOTTERS = {"fov": plot_fov}
 BLOCK = re.compile(
     r"(<!-- results: (?P<kind>[a-z0-9_]+) -->\n)(?P<body>.*?)(<!-- end results: (?P=kind) -->)", re.S
 )
@@ -469,19 +631,26 @@ def render_document(text: str, results_dir: Path, doc: Path) -> str:
         kind = match.group("kind")
         if kind not in RENDERERS:
             raise InputError(doc, f"results: {kind}", f"one of {', '.join(RENDERERS)}", kind)
-        path = results_dir / f"{kind}.json"
-        if not path.is_file():
-            raise InputError(
-                path, None, f"the collected results of the block {kind!r} in {doc}", "no such file"
-            )
-        results = json.loads(path.read_text(encoding="utf-8"))
-        return match.group(1) + RENDERERS[kind](results) + "\n" + match.group(4)
+        return match.group(1) + RENDERERS[kind](_read_results(results_dir, kind, doc)) + "\n" + match.group(4)
 
     blocks = [m.group("kind") for m in BLOCK.finditer(text)]
     for kind in START.findall(text):
         if kind not in blocks:
             raise InputError(doc, f"results: {kind}", f"an end marker <!-- end results: {kind} -->", "none")
     return BLOCK.sub(replace, text)
+
+
+def plot_paths(text: str, doc: Path) -> dict[str, Path]:
+    """The plot file of each results block of ``text`` that has a plot, by kind."""
+    kinds = [m.group("kind") for m in BLOCK.finditer(text)]
+    return {kind: doc.parent / FIGURE_FOLDER / f"{kind}.png" for kind in kinds if kind in PLOTTERS}
+
+
+def _read_results(results_dir: Path, kind: str, doc: Path) -> dict[str, Any]:
+    path = results_dir / f"{kind}.json"
+    if not path.is_file():
+        raise InputError(path, None, f"the collected results of the block {kind!r} in {doc}", "no such file")
+    return json.loads(path.read_text(encoding="utf-8"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -508,16 +677,25 @@ def main(argv: list[str] | None = None) -> int:
             raise InputError(args.doc, None, "a Markdown document with results blocks", "no such file")
         text = args.doc.read_text(encoding="utf-8")
         rendered = render_document(text, args.results, args.doc)
+        plots = plot_paths(rendered, args.doc)
         if args.check:
             if rendered != text:
                 print(
                     f"{args.doc}: its results blocks differ from what {args.results} renders", file=sys.stderr
                 )
                 return 1
+            missing = [str(path) for path in plots.values() if not path.is_file()]
+            if missing:
+                print(
+                    f"{args.doc}: its plot {missing[0]} is missing (render without --check)", file=sys.stderr
+                )
+                return 1
             return 0
+        for kind, path in plots.items():  # the plots first: the page refers to them
+            PLOTTERS[kind](_read_results(args.results, kind, args.doc), path)
         if rendered != text:
             write_text_atomic(args.doc, rendered)
-        print(f"rendered {args.doc}")
+        print(f"rendered {args.doc}" + "".join(f", {path}" for path in plots.values()))
         return 0
     except InputError as err:
         print(f"study_results: error: {err}", file=sys.stderr)

@@ -189,3 +189,106 @@ def test_the_committed_results_page_is_what_the_committed_results_render():
     doc = ROOT / "docs" / "results.md"
     assert "<!-- results: table1 -->" in doc.read_text()
     assert main(["render", "--doc", str(doc), "--check"]) == 0
+
+
+def _scene_runs(variant: str, per_scene: dict[str, list[float]]) -> list[dict]:
+    seeds = len(next(iter(per_scene.values())))
+    return [
+        {
+            "variant": variant,
+            "network": "vision",
+            "seed": s,
+            "test": {scene: {"fc": {"attitude_rmse_deg": values[s]}} for scene, values in per_scene.items()},
+        }
+        for s in range(seeds)
+    ]
+
+
+def test_the_relative_increase_from_the_training_scene_is_a_figure_of_its_own():
+    from experiments.study_results import FOV_FINDINGS
+
+    grows_less = next(f for f in FOV_FINDINGS if f.figure.endswith("_increase") and f.test_set == "poster")
+    # the crop is worse everywhere but grows less from the arena (0.2) than the full view (1.0)
+    grouped = {
+        "crop": _scene_runs("crop", {"arena": [3.0, 3.1, 3.2], "poster": [3.6, 3.72, 3.84]}),
+        "full": _scene_runs("full", {"arena": [1.0, 1.1, 1.2], "poster": [2.0, 2.2, 2.4]}),
+    }
+    line = finding_outcome(grows_less, grouped)
+    assert line.startswith("reproduced over 3 seeds: ours 0.20 [0.20-0.20] against 1.00 [1.00-1.00]")
+    assert "paper" not in line  # the paper's Fig. 5 gives no numbers to quote
+    poster_wins = next(
+        f
+        for f in FOV_FINDINGS
+        if f.test_set == "poster" and f.relation == "lower" and f.figure == "attitude_rmse_deg"
+    )
+    assert finding_outcome(poster_wins, grouped).startswith("not reproduced (the other way)")
+    assert finding_outcome(poster_wins, {"full": grouped["full"]}) == "not testable here: `crop` was not run"
+
+
+@pytest.mark.slow
+def test_a_field_of_view_study_is_collected_rendered_with_its_plot_and_checked(
+    tmp_path, tiny_study_base, one_torch_thread, capsys
+):
+    spec = {
+        "name": "tiny_fov",
+        "description": "whole view against a crop",
+        "base": tiny_study_base.name,
+        "common": {"optim": {"max_steps": 2}},
+        "runs": {
+            "full": {},
+            "crop": {"model": {"options": {"crop": [16, 12]}}},
+            "crop_s1": {"model": {"options": {"crop": [16, 12]}}, "run": {"seed": 1}},
+            "crop_ff": {"model": {"name": "vision_ff", "options": {"crop": [16, 12]}}},
+        },
+        "test": {"arena": "s2.h5", "poster": "s0.h5"},
+        "max_frames": 40,
+        "threads": 1,
+        "labels": ["fc"],
+    }
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))  # the study's order is the report's
+    out = tmp_path / "study"
+    assert run_study.main([str(path), "--out", str(out), "--no-progress"]) == 0
+    results_dir = tmp_path / "results"
+    collect = [
+        "collect",
+        str(out),
+        "--study",
+        str(path),
+        "--kind",
+        "fov",
+        "--out",
+        str(results_dir / "fov.json"),
+    ]
+    assert main(collect) == 0
+    results = json.loads((results_dir / "fov.json").read_text())
+    assert [(r["run"], r["variant"]) for r in results["runs"]] == [
+        ("full", "full"),
+        ("crop", "crop"),
+        ("crop_s1", "crop"),  # the seed row is grouped with the row it repeats
+        ("crop_ff", "crop_ff"),
+    ]
+
+    doc = tmp_path / "doc.md"
+    doc.write_text("<!-- results: fov -->\n<!-- end results: fov -->\n")
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir)]) == 0
+    rendered = doc.read_text()
+    crop = [r["test"]["arena"]["fc"]["attitude_rmse_deg"] for r in results["runs"] if r["variant"] == "crop"]
+    mean = sum(crop) / 2
+    assert f"| `crop` | `vision`, crop 16x12 | 2 | {mean:.2f} [{min(crop):.2f}-{max(crop):.2f}] (" in rendered
+    assert "| `full` | `vision`, crop 32x24 | 1 |" in rendered
+    assert "![Attitude and rate RMSE per scene and row](img/fov.png)" in rendered
+    assert (
+        "in the arena the crop's attitude error is higher than the full view's: not yet a finding (1 seed"
+        in rendered
+    )
+    assert (
+        "in the office the crop's attitude error is higher than the full view's: "
+        "not testable here: the study has no `office` test set" in rendered
+    )
+    plot = tmp_path / "img" / "fov.png"
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir), "--check"]) == 0
+    plot.unlink()
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir), "--check"]) == 1
+    assert "img/fov.png is missing" in capsys.readouterr().err

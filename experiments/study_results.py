@@ -513,14 +513,18 @@ def render_table1(results: dict[str, Any]) -> str:
         ]
         for network, runs in grouped.items():
             lines.append(f"| `{network}` | " + " | ".join(_ratio_cell(runs, s) for s in others) + " |")
-    lines += [
-        "",
-        f"The paper's findings (arena, `fc`): reproduced only with {MIN_SEEDS} or more training seeds per "
-        "network and ranges (min to max) apart in the paper's direction.",
-        "",
-    ]
-    lines += [f"- {finding.text}: {finding_outcome(finding, grouped)}." for finding in TABLE1_FINDINGS]
+    lines += ["", *_findings("arena, `fc`", "network", TABLE1_FINDINGS, grouped)]
     return "\n".join(lines)
+
+
+def _findings(where: str, row: str, findings: tuple[Finding, ...], grouped: dict[str, Any]) -> list[str]:
+    """The findings' rule and one outcome line per finding."""
+    return [
+        f"The paper's findings ({where}): reproduced only with {MIN_SEEDS} or more training seeds per "
+        f"{row} and ranges (min to max) apart in the paper's direction.",
+        "",
+        *(f"- {finding.text}: {finding_outcome(finding, grouped)}." for finding in findings),
+    ]
 
 
 def _variant_label(runs: list[dict[str, Any]]) -> str:
@@ -573,11 +577,8 @@ def render_fov(results: dict[str, Any]) -> str:
         "",
         *_training_table(results, grouped, column="row"),
         "",
-        f"The paper's findings (its Fig. 5; attitude, `fc`): reproduced only with {MIN_SEEDS} or more "
-        "training seeds per row and ranges (min to max) apart in the paper's direction.",
-        "",
+        *_findings("its Fig. 5; attitude, `fc`", "row", FOV_FINDINGS, grouped),
     ]
-    lines += [f"- {finding.text}: {finding_outcome(finding, grouped)}." for finding in FOV_FINDINGS]
     return "\n".join(lines)
 
 

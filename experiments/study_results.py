@@ -176,11 +176,17 @@ TABLE1_FINDINGS = (
 # without the horizon-like cues of the periphery), `crop_ff` (that crop without memory).
 HORIZON_SCENES = ("arena", "office", "outdoor")
 NEW_SCENES = ("office", "outdoor", "poster")
+IN_SCENE = {
+    "arena": "in the arena",
+    "office": "in the office",
+    "outdoor": "outdoors",
+    "poster": "on the poster",
+}
 FOV_FINDINGS = (
     *(
         Finding(
-            f"Where horizon-like cues exist the whole view wins: in the {scene} the crop's attitude error "
-            "is higher than the full view's",
+            f"Where horizon-like cues exist the whole view wins: {IN_SCENE[scene]} the crop's attitude "
+            "error is higher than the full view's",
             "crop",
             "higher",
             "full",
@@ -200,7 +206,7 @@ FOV_FINDINGS = (
     *(
         Finding(
             f"The crop's error grows less away from the training scene: its relative attitude increase "
-            f"from the arena to the {scene} is lower than the full view's",
+            f"from the arena to the {scene} scene is lower than the full view's",
             "crop",
             "lower",
             "full",
@@ -211,7 +217,7 @@ FOV_FINDINGS = (
     ),
     *(
         Finding(
-            f"The crop without memory is poor: in the {scene} its attitude error is higher than the "
+            f"The crop without memory is poor: {IN_SCENE[scene]} its attitude error is higher than the "
             "crop's with memory",
             "crop_ff",
             "higher",
@@ -533,6 +539,15 @@ def _variant_label(runs: list[dict[str, Any]]) -> str:
     return f"`{runs[0]['network']}`" + (f", crop {crop[0]}x{crop[1]}" if crop else ", whole view")
 
 
+FIGURES = ("attitude_rmse_deg", "rate_rmse_dps")
+
+
+def _reference_increase(run: dict[str, Any], scene: str, figure: str) -> float:
+    """The mean-label predictor's relative increase of ``figure`` from the training scene to ``scene``."""
+    reference = run["test"][scene]["fc"]["reference"][figure]
+    return reference / run["test"][TRAINING_SCENE]["fc"]["reference"][figure] - 1.0
+
+
 def render_fov(results: dict[str, Any]) -> str:
     """The field-of-view study: errors per scene and variant, their increase from the training scene,
     the plot, training, findings."""
@@ -559,7 +574,8 @@ def render_fov(results: dict[str, Any]) -> str:
     if TRAINING_SCENE in scenes and new_scenes:
         lines += [
             f"Relative increase from the training scene ({TRAINING_SCENE}), attitude / rate RMSE: "
-            "`0.50` is 50 % more error than in the arena.",
+            "`0.50` is 50 % more error than in the arena. The last row is a constant prediction's (the "
+            "mean training label): a row near it has learnt little, however small its increase.",
             "",
             "| row | " + " | ".join(new_scenes) + " |",
             "|---|" + "---|" * len(new_scenes),
@@ -571,7 +587,11 @@ def render_fov(results: dict[str, Any]) -> str:
                 for scene in new_scenes
             ]
             lines.append(f"| `{variant}` | " + " | ".join(cells) + " |")
-        lines.append("")
+        reference = [
+            " / ".join(f"{_reference_increase(results['runs'][0], scene, f):.2f}" for f in FIGURES)
+            for scene in new_scenes
+        ]
+        lines += ["| mean training label | " + " | ".join(reference) + " |", ""]
     lines += [
         f"![Attitude and rate RMSE per scene and row]({FIGURE_FOLDER}/fov.png)",
         "",
@@ -583,7 +603,8 @@ def render_fov(results: dict[str, Any]) -> str:
 
 
 def plot_fov(results: dict[str, Any], path: Path) -> None:
-    """Bars of attitude and rate RMSE per scene and row (mean over seeds, whiskers min to max)."""
+    """Bars of attitude and rate RMSE per scene and row (mean over seeds, whiskers min to max), with
+    the mean training label's RMSE as a dashed line."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -602,7 +623,13 @@ def plot_fov(results: dict[str, Any], path: Path) -> None:
                 [max(v) - m for m, v in zip(means, per_scene)],
             ]
             xs = [j + (i - (len(grouped) - 1) / 2) * width for j in range(len(scenes))]
-            ax.bar(xs, means, width, yerr=spread, capsize=2, label=f"{variant} ({len(runs)} seed(s))")
+            seeds = f"{len(runs)} seed" + ("s" if len(runs) != 1 else "")
+            ax.bar(xs, means, width, yerr=spread, capsize=2, label=f"{variant} ({seeds})")
+        for j, scene in enumerate(scenes):
+            reference = results["runs"][0]["test"][scene]["fc"]["reference"][figure]
+            ax.hlines(
+                reference, j - 0.45, j + 0.45, colors="k", linestyles="--", label=None if j else "mean label"
+            )
         ax.set_xticks(range(len(scenes)), scenes)
         ax.set_ylabel(f"{'attitude' if figure.startswith('attitude') else 'rate'} RMSE ({unit})")
         ax.grid(axis="y", alpha=0.3)

@@ -275,6 +275,14 @@ def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
             raise InputError(config_path, None, "the run's recorded config", "no such file")
         config = yaml.safe_load(config_path.read_text(encoding="utf-8"))
         run_provenance = json.loads((run_dir / "provenance.json").read_text(encoding="utf-8"))
+        planned = config["optim"].get("max_steps")
+        if planned is not None and run["trained_steps"] < planned:  # still training, or stopped
+            raise InputError(
+                run_dir / "last.pt",
+                "trained_steps",
+                f"a finished run ({planned} steps)",
+                run["trained_steps"],
+            )
         missing = [s for s in sets if s not in run["test"]]
         if missing:
             raise InputError(study_dir / "eval" / name, missing[0], "an evaluation of every test set", "none")

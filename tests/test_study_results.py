@@ -145,6 +145,27 @@ def test_a_finished_study_is_collected_and_rendered_and_checked(tmp_path, finish
     doc.write_text(rendered.replace(f"{figure:.2f} (", "9.99 ("))
     assert main(["render", "--doc", str(doc), "--results", str(results_dir), "--check"]) == 1
 
+    # a run still training (fewer steps than its config plans) is refused, not collected
+    config_path = out / "runs" / "vision_ff" / "config.yaml"
+    config = yaml.safe_load(config_path.read_text())
+    config["optim"]["max_steps"] = 10
+    config_path.write_text(yaml.safe_dump(config))
+    capsys.readouterr()
+    refused = [
+        "collect",
+        str(out),
+        "--study",
+        str(path),
+        "--kind",
+        "table1",
+        "--out",
+        str(tmp_path / "t.json"),
+    ]
+    assert main(refused) == 2
+    err = capsys.readouterr().err
+    assert "vision_ff" in err and "trained_steps" in err and "a finished run (10 steps)" in err
+    assert not (tmp_path / "t.json").exists()
+
 
 def test_a_block_without_its_results_file_is_refused(tmp_path, capsys):
     doc = tmp_path / "doc.md"

@@ -469,13 +469,17 @@ def _training_table(
 ) -> list[str]:
     marks = list(results["runs"][0]["validation"]["readings"] or {})  # CPU-minute marks, as str
     lines = [
-        "Training: optimiser steps the budget bought, frames per training CPU-second, and the validation "
-        "(flights of the training pool, attitude / rate ratio) at each CPU-minute mark.",
+        "Training: optimiser steps the budget bought, the training CPU-minutes they took, frames per "
+        "training CPU-second, and the validation (flights of the training pool, attitude / rate ratio) "
+        "at each CPU-minute mark. The steps come from one CPU-time calibration per row, which its seed "
+        "rows share (the same schedule), so a run beside more or less load than the calibration spends "
+        "more or fewer CPU-minutes than the budget; `-`: no validation near that mark (the run ended "
+        "before it).",
         "",
-        f"| {column} | seed | steps | frames per CPU-s | "
+        f"| {column} | seed | steps | CPU-min | frames per CPU-s | "
         + "".join(f"validation at {float(m):g} CPU-min | " for m in marks)
         + "best validation loss (step) |",
-        "|---|---|---|---|" + "---|" * len(marks) + "---|",
+        "|---|---|---|---|---|" + "---|" * len(marks) + "---|",
     ]
     for variant, runs in grouped.items():
         for run in runs:
@@ -483,9 +487,10 @@ def _training_table(
             cells = [ratio_pair(readings[m]) if readings.get(m) else "-" for m in marks]
             best = run["validation"]["best"]
             cells.append("-" if not best else f"{best['loss']:.4f} ({int(best['step'])})")
-            frames = (run.get("throughput") or {}).get("frames_per_cpu_s", 0.0)
+            throughput = run.get("throughput") or {}
+            frames, minutes = throughput.get("frames_per_cpu_s", 0.0), throughput.get("cpu_minutes", 0.0)
             lines.append(
-                f"| `{variant}` | {run['seed']} | {run['trained_steps']} | {frames:.0f} | "
+                f"| `{variant}` | {run['seed']} | {run['trained_steps']} | {minutes:.0f} | {frames:.0f} | "
                 + " | ".join(cells)
                 + " |"
             )

@@ -555,6 +555,14 @@ def _variant_label(runs: list[dict[str, Any]]) -> str:
 FIGURES = ("attitude_rmse_deg", "rate_rmse_dps")
 
 
+def _markdown_table(header: list[str], rows: list[list[str]]) -> list[str]:
+    return [
+        "| " + " | ".join(header) + " |",
+        "|" + "---|" * len(header),
+        *("| " + " | ".join(row) + " |" for row in rows),
+    ]
+
+
 def _reference_increase(run: dict[str, Any], scene: str, figure: str) -> float:
     """The mean-label predictor's relative increase of ``figure`` from the training scene to ``scene``."""
     reference = run["test"][scene]["fc"]["reference"][figure]
@@ -575,36 +583,39 @@ def render_fov(results: dict[str, Any]) -> str:
             "in brackets the ratio to the mean training label's; where a row has several seeds: mean "
             "[min-max].",
             "",
-            "| row | network, view | seeds | " + " | ".join(scenes) + " |",
-            "|---|---|---|" + "---|" * len(scenes),
+            *_markdown_table(
+                ["row", "network, view", "seeds", *scenes],
+                [
+                    [f"`{variant}`", _variant_label(runs), str(len(runs))]
+                    + [_error_cell(runs, scene, figure, digits) for scene in scenes]
+                    for variant, runs in grouped.items()
+                ],
+            ),
+            "",
         ]
-        for variant, runs in grouped.items():
-            cells = [_error_cell(runs, scene, figure, digits) for scene in scenes]
-            lines.append(
-                f"| `{variant}` | {_variant_label(runs)} | {len(runs)} | " + " | ".join(cells) + " |"
-            )
-        lines.append("")
     if TRAINING_SCENE in scenes and new_scenes:
         lines += [
             f"Relative increase from the training scene ({TRAINING_SCENE}), attitude / rate RMSE: "
             "`0.50` is 50 % more error than in the arena. The last row is a constant prediction's (the "
             "mean training label): a row near it has learnt little, however small its increase.",
             "",
-            "| row | " + " | ".join(new_scenes) + " |",
-            "|---|" + "---|" * len(new_scenes),
         ]
-        for variant, runs in grouped.items():
-            cells = [
-                f"{_spread(_values(runs, scene, 'attitude_rmse_deg' + INCREASE), 2)} / "
-                f"{_spread(_values(runs, scene, 'rate_rmse_dps' + INCREASE), 2)}"
+        rows = [
+            [f"`{variant}`"]
+            + [
+                " / ".join(_spread(_values(runs, scene, f + INCREASE), 2) for f in FIGURES)
                 for scene in new_scenes
             ]
-            lines.append(f"| `{variant}` | " + " | ".join(cells) + " |")
-        reference = [
-            " / ".join(f"{_reference_increase(results['runs'][0], scene, f):.2f}" for f in FIGURES)
-            for scene in new_scenes
+            for variant, runs in grouped.items()
         ]
-        lines += ["| mean training label | " + " | ".join(reference) + " |", ""]
+        rows.append(
+            ["mean training label"]
+            + [
+                " / ".join(f"{_reference_increase(results['runs'][0], scene, f):.2f}" for f in FIGURES)
+                for scene in new_scenes
+            ]
+        )
+        lines += [*_markdown_table(["row", *new_scenes], rows), ""]
     lines += [
         f"![Attitude and rate RMSE per scene and row]({FIGURE_FOLDER}/fov.png)",
         "",

@@ -76,6 +76,10 @@ def test_every_table1_finding_names_networks_of_the_paper():
         assert finding.relation in ("higher", "lower", "similar")
 
 
+def _collect(study_dir: Path, study_file: Path, kind: str, dest: Path) -> list[str]:
+    return ["collect", str(study_dir), "--study", str(study_file), "--kind", kind, "--out", str(dest)]
+
+
 @pytest.fixture
 def finished_study(tmp_path, tiny_study_base, one_torch_thread):
     spec = {
@@ -100,21 +104,7 @@ def finished_study(tmp_path, tiny_study_base, one_torch_thread):
 def test_a_finished_study_is_collected_and_rendered_and_checked(tmp_path, finished_study, capsys):
     path, out = finished_study
     results_dir = tmp_path / "results"
-    assert (
-        main(
-            [
-                "collect",
-                str(out),
-                "--study",
-                str(path),
-                "--kind",
-                "table1",
-                "--out",
-                str(results_dir / "table1.json"),
-            ]
-        )
-        == 0
-    )
+    assert main(_collect(out, path, "table1", results_dir / "table1.json")) == 0
     text = (results_dir / "table1.json").read_text()
     results = json.loads(text)
     assert {r["network"] for r in results["runs"]} == {"vision", "vision_ff"}
@@ -151,17 +141,7 @@ def test_a_finished_study_is_collected_and_rendered_and_checked(tmp_path, finish
     config["optim"]["max_steps"] = 10
     config_path.write_text(yaml.safe_dump(config))
     capsys.readouterr()
-    refused = [
-        "collect",
-        str(out),
-        "--study",
-        str(path),
-        "--kind",
-        "table1",
-        "--out",
-        str(tmp_path / "t.json"),
-    ]
-    assert main(refused) == 2
+    assert main(_collect(out, path, "table1", tmp_path / "t.json")) == 2
     err = capsys.readouterr().err
     assert "vision_ff" in err and "trained_steps" in err and "a finished run (10 steps)" in err
     assert not (tmp_path / "t.json").exists()
@@ -271,17 +251,7 @@ def test_a_field_of_view_study_is_collected_rendered_with_its_plot_and_checked(
     out = tmp_path / "study"
     assert run_study.main([str(path), "--out", str(out), "--no-progress"]) == 0
     results_dir = tmp_path / "results"
-    collect = [
-        "collect",
-        str(out),
-        "--study",
-        str(path),
-        "--kind",
-        "fov",
-        "--out",
-        str(results_dir / "fov.json"),
-    ]
-    assert main(collect) == 0
+    assert main(_collect(out, path, "fov", results_dir / "fov.json")) == 0
     results = json.loads((results_dir / "fov.json").read_text())
     assert [(r["run"], r["variant"]) for r in results["runs"]] == [
         ("full", "full"),

@@ -217,7 +217,8 @@ def seed_siblings(study: StudyConfig, path: Path, name: str) -> list[str]:
 def seed_variant(study: StudyConfig, path: Path, name: str) -> str:
     """The variant ``name`` is a training seed of: the first run of the study (in its order) with the
     same fields but ``run.seed``, which may be ``name`` itself. Results group runs by it."""
-    return next((other for other in study.runs if other in (name, *seed_siblings(study, path, name))), name)
+    siblings = {name, *seed_siblings(study, path, name)}
+    return next(other for other in study.runs if other in siblings)
 
 
 def _run_overrides(study: StudyConfig, path: Path, name: str) -> dict[str, Any]:

@@ -638,7 +638,7 @@ def plot_fov(results: dict[str, Any], path: Path) -> None:
     scenes = list(results["test_sets"])
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     width = 0.8 / max(len(grouped), 1)
-    for ax, figure, unit in zip(axes, ("attitude_rmse_deg", "rate_rmse_dps"), ("deg", "deg/s"), strict=True):
+    for ax, figure, unit in zip(axes, FIGURES, ("deg", "deg/s"), strict=True):
         for i, (variant, runs) in enumerate(grouped.items()):
             per_scene = [_values(runs, scene, figure) for scene in scenes]
             means = [statistics.fmean(v) for v in per_scene]

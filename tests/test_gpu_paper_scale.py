@@ -418,7 +418,12 @@ def test_paper_scale_runs_end_to_end_on_the_cpu_within_its_budget(tmp_path):
     # file extended, not copied
     cpu = report["training"]["cpu"]
     assert cpu["status"] in ("finished", "interrupted") and cpu["steps"] >= 1
-    assert cpu["status"] == "finished" or starved
+    # The plan comes from a 3-step warm-up; on a shared machine whose load changes during the run it
+    # may be optimistic, and then the wall-clock guard (and nothing else) must stop the run cleanly
+    # with its last.pt (the trainer's own contract). A starved run may also be cut in the warm-up.
+    if cpu["status"] == "interrupted" and not starved:
+        assert cpu["stopped_by_guard"], (cpu["message"], cpu.get("plan"), cpu.get("timing"))
+        assert (out / cpu["last"]).is_file()
     config = yaml.safe_load((out / cpu["config"]).read_text())
     assert config["extends"].endswith("recipes/cpu.yaml") and "lr" not in config.get("optim", {})
     assert config["run"]["amp"] and config["run"]["amp_dtype"] == "bfloat16"

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduce the shipped pretrained estimators (spiking_attitude/pretrained/{vision,vision_snn,speck}.pt)
+# Reproduce the shipped pretrained estimators (spiking_attitude/pretrained/{vision,vision_snn,vision_gyro,speck}.pt)
 # on a CPU: simulate each model's training dataset (the one its train_<name>_ship.yaml reads), train
 # it (speck: train speck_ann and convert it), score it on the held-out test flights (dataset_heldout_quarter.yaml: the unseen east part of the arena,
 # office, outdoor, poster; experiments/evaluate_heldout.py) and ship the checkpoint with its model card
@@ -10,7 +10,7 @@
 set -euo pipefail
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 NUMBA_NUM_THREADS=1
 names=("$@")
-[ ${#names[@]} -eq 0 ] && names=(vision vision_snn speck)
+[ ${#names[@]} -eq 0 ] && names=(vision vision_snn vision_gyro speck)
 
 dataset_of() {  # the dataset a training config reads (its bases merged): data/<dataset>/splits.yaml -> <dataset>
     python -c 'import pathlib, sys

@@ -17,7 +17,7 @@ from spiking_attitude.train.checkpoint import PRETRAINED_DIR, available_pretrain
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-SHIPPED = ("vision", "vision_snn", "speck", "speck_hybrid")
+SHIPPED = ("vision", "vision_snn", "vision_gyro", "speck", "speck_hybrid")
 
 
 def test_the_issue_s_estimators_are_shipped():
@@ -53,13 +53,14 @@ def test_shipped_estimator_loads_by_name_with_its_card_and_metrics(name):
         models.build(name, **record["model"]["options"])
     )
     frames = torch.rand(3, 1, *model.input_shape).round()
+    aux = torch.randn(3, 1, model.aux_size) if model.aux_size else None  # the gyro of vision_gyro
     state = model.initial_state(1)
     stepped = []
     with torch.no_grad():
-        for frame in frames:
-            estimate, state = model.step(frame, state)
+        for t, frame in enumerate(frames):
+            estimate, state = model.step(frame, state, None if aux is None else aux[t])
             stepped.append(estimate)
-        whole, _ = model(frames, model.initial_state(1))
+        whole, _ = model(frames, model.initial_state(1), aux)
     assert torch.allclose(torch.stack(stepped), whole, atol=1e-5)
     assert torch.isfinite(whole).all()
 
@@ -146,7 +147,8 @@ def test_shipped_records_and_cards_name_no_absolute_path_and_a_clean_revision(na
     prov = record["provenance"]
     assert re.fullmatch(r"[0-9a-f]{40}", prov["git_revision"])
     assert prov["git_modified"] == "not recorded" or isinstance(prov["git_modified"], list)
-    assert not prov["command"].startswith("/") and prov["run_dir"].startswith("runs/")
+    assert not prov["command"].startswith("/")
+    assert prov["run_dir"].split("/")[0] in ("runs", "studies")  # a training run or a study's run
     card = (PRETRAINED_DIR / f"{name}.md").read_text(encoding="utf-8")
     assert "-dirty" not in card and not re.search(r"(^|[\s`(])/(work|tmp|home|root|usr)/", card)
     code = next(line for line in card.splitlines() if line.startswith("- Code:"))

@@ -9,9 +9,9 @@
 # `full` and `full_ff` are the configs of network_comparison_recipe_cpu.yaml's `vision` and `vision_ff`
 # (same base, data, seed, budget): copying those run folders (and their calibration files) into this
 # study's runs/ and configs/ makes them return at once, so only the two crop rows train. The same
-# holds for `full_s1`/`full_s2` and that study's `vision_s1`/`vision_s2`. The `_s1`/`_s2` rows repeat
-# the comparison the findings rest on (full, crop, crop_ff) with training seeds 1 and 2 (same data),
-# each taking the CPU-time calibration of the row it repeats.
+# holds for `full_s1`/`full_s2` and `full_ff_s1`/`full_ff_s2` and that study's `vision_s1`/`vision_s2`
+# and `vision_ff_s1`/`vision_ff_s2`. The `_s1`/`_s2` rows repeat every row with training seeds 1 and 2
+# (same data), each taking the CPU-time calibration of the row it repeats.
 #   python experiments/run_study.py experiments/studies/field_of_view_recipe_cpu.yaml --out studies/field_of_view_recipe_cpu [--only RUN ...]
 name: field_of_view_recipe_cpu
 description: Whole view against an 80x60 centre crop at quarter resolution, with and without memory, the CPU recipe, 30 CPU-minutes each, scored on the held-out flights.
@@ -28,9 +28,11 @@ runs:
   full_s1: {run: {seed: 1}}
   crop_s1: {model: {options: {crop: [80, 60]}}, run: {seed: 1}}
   crop_ff_s1: {model: {name: vision_ff, options: {crop: [80, 60]}}, run: {seed: 1}}
+  full_ff_s1: {model: {name: vision_ff}, run: {seed: 1}}
   full_s2: {run: {seed: 2}}
   crop_s2: {model: {options: {crop: [80, 60]}}, run: {seed: 2}}
   crop_ff_s2: {model: {name: vision_ff, options: {crop: [80, 60]}}, run: {seed: 2}}
+  full_ff_s2: {model: {name: vision_ff}, run: {seed: 2}}
 test:
   arena: ../../data/heldout_quarter/test_arena/*.h5
   office: ../../data/heldout_quarter/test_office/*.h5

@@ -18,6 +18,7 @@ import argparse
 import sys
 import tempfile
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
@@ -57,20 +58,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=5, help="flight seed")
     args = parser.parse_args(argv)
     records: list[np.ndarray] = []
-    original = event_camera.EventCameraSimulator.flow_px_per_us
-    event_camera.EventCameraSimulator.flow_px_per_us = record_tile_flows(records)
-    try:
-        with tempfile.TemporaryDirectory() as folder:
-            simulate_sequence(
-                args.scene,
-                args.seconds,
-                seed=args.seed,
-                resolution=args.resolution,
-                out=Path(folder) / "sequence.h5",
-                progress=False,
-            )
-    finally:
-        event_camera.EventCameraSimulator.flow_px_per_us = original
+    recording = record_tile_flows(records)
+    with (
+        mock.patch.object(event_camera.EventCameraSimulator, "flow_px_per_us", recording),
+        tempfile.TemporaryDirectory() as folder,
+    ):
+        simulate_sequence(
+            args.scene,
+            args.seconds,
+            seed=args.seed,
+            resolution=args.resolution,
+            out=Path(folder) / "sequence.h5",
+            progress=False,
+        )
     flows = np.array(records)
     print(
         f"{args.scene} {args.resolution} {args.seconds:g} s: {flows.shape[1]} tiles, {len(flows)} evaluations"

@@ -243,6 +243,10 @@ def _figures(metrics: dict[str, Any]) -> dict[str, Any]:
     return {
         **{k: metrics[k] for k in keys},
         "reference": {k: metrics["reference"][k] for k in ("attitude_rmse_deg", "rate_rmse_dps")},
+        "per_axis": {  # the prediction delay of the paper's Fig. 4, per axis and quantity
+            axis: {k: figures[k] for k in ("delay_ms", "peak_correlation")}
+            for axis, figures in metrics.get("per_axis", {}).items()
+        },
         "n_frames": metrics.get("n_frames"),
     }
 
@@ -322,7 +326,8 @@ def _checkpoint_of(run_dir: Path, read_checkpoint) -> tuple[Path, int, int]:
 
 
 def collect_run(study: StudyConfig, sets: dict[str, list[Path]], out: Path, name: str) -> dict[str, Any]:
-    """A run's figures: checkpoint, its test evaluations, and with a budget its readings and curve."""
+    """A run's figures: checkpoint, its test evaluations, throughput, validation curve, and with a budget
+    its readings at the CPU-minute marks and its calibration."""
     from experiments import budget as fixed_budget
     from spiking_attitude.train.checkpoint import read_checkpoint
 
@@ -340,13 +345,13 @@ def collect_run(study: StudyConfig, sets: dict[str, list[Path]], out: Path, name
         if metrics.get("gt") and metrics["labels"] != "gt":
             blocks["gt"] = metrics["gt"]
         run["test"][set_name] = {k: _figures(v) for k, v in blocks.items()}
+    rows = fixed_budget.validation_rows(run_dir)  # with or without a budget: what training cost
+    run["throughput"] = fixed_budget.train_throughput(run_dir)
+    run["curve"] = fixed_budget.curve(rows)
+    best = min(rows, key=lambda r: r["loss"]) if rows else None
+    run["best_validation"] = None if best is None else {k: v for k, v in best.items()}
     if study.budget is not None:
-        rows = fixed_budget.validation_rows(run_dir)
-        run["throughput"] = fixed_budget.train_throughput(run_dir)
         run["readings"] = fixed_budget.readings(rows, study.budget.readings)
-        run["curve"] = fixed_budget.curve(rows)
-        best = min(rows, key=lambda r: r["loss"]) if rows else None
-        run["best_validation"] = None if best is None else {k: v for k, v in best.items()}
         calibration = fixed_budget.read_calibration(out / "configs" / f"{name}.calibration.json")
         run["calibration"] = calibration
     return run

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import statistics
@@ -51,7 +52,7 @@ from spiking_attitude.train.run_dir import write_text_atomic
 
 MIN_SEEDS = 3
 SIMILAR_WITHIN = 0.1  # with fewer seeds, "about the same" means means within 10 % of each other
-KINDS = ("table1", "fov")
+KINDS = ("table1", "fov", "resolution")
 TRAINING_SCENE = "arena"  # the unseen part of the scene the networks were trained in
 INCREASE = "_increase"  # a figure name ending in it: the relative increase from the training scene
 
@@ -230,6 +231,52 @@ FOV_FINDINGS = (
 )
 
 
+# The paper's resolution study (its Fig. 4) as comparisons of the rows of
+# experiments/studies/resolution_recipe_cpu.yaml: `half` (320x240, the paper's) and `quarter`
+# (160x120). A delay figure is the mean over roll and pitch of the time shift that maximises the
+# correlation of the prediction with the label (spiking_attitude.evaluate.metrics).
+RESOLUTION_FINDINGS = (
+    Finding(
+        "Quarter resolution predicts later: its attitude delay is longer than half's",
+        "quarter",
+        "higher",
+        "half",
+        "attitude_delay_ms",
+    ),
+    Finding(
+        "Quarter resolution predicts the rate later: its rate delay is longer than half's",
+        "quarter",
+        "higher",
+        "half",
+        "rate_delay_ms",
+    ),
+    Finding(
+        "Quarter resolution costs accuracy: its attitude error is higher than half's",
+        "quarter",
+        "higher",
+        "half",
+        "attitude_rmse_deg",
+    ),
+    Finding(
+        "Quarter resolution costs rate accuracy: its rate error is higher than half's",
+        "quarter",
+        "higher",
+        "half",
+        "rate_rmse_dps",
+    ),
+    Finding(
+        "Half and full resolution are close: full's attitude error about half's",
+        "full",
+        "similar",
+        "half",
+        "attitude_rmse_deg",
+    ),
+)
+DELAY_FIGURES = {"attitude_delay_ms": "attitude", "rate_delay_ms": "rate"}
+AXES = ("roll", "pitch")
+CHANNELS = {"attitude": (0, 1), "rate": (2, 3)}  # columns of predictions.npz: roll, pitch, p, q
+
+
 # --------------------------------------------------------------------------------------------- collect
 
 
@@ -251,6 +298,36 @@ def cpu_model() -> str:
     except OSError:
         pass
     return "unknown"
+
+
+def correlation_curves(eval_dir: Path, window_ms: float) -> dict[str, Any]:
+    """Pearson correlation of the ``fc`` label at ``t`` with the prediction at ``t + shift`` over the
+    delay search range, pooled over the test set's sequences (``predictions.npz`` of an evaluation),
+    per axis: ``{"shift_ms": [...], "attitude": {"roll": [...], "pitch": [...]}, "rate": {...}}``."""
+    import numpy as np
+
+    from spiking_attitude.evaluate.metrics import shift_correlation, shift_range
+
+    path = eval_dir / "predictions.npz"
+    if not path.is_file():
+        raise InputError(path, None, "the evaluation's predictions (evaluate writes predictions.npz)", "none")
+    with np.load(path) as arrays:
+        names = sorted({key.split("/")[0] for key in arrays.files})
+        missing = [n for n in names if f"{n}/fc_deg" not in arrays.files]
+        if missing:
+            raise InputError(path, f"{missing[0]}/fc_deg", "the fc labels of every sequence", "none")
+        labels = {n: arrays[f"{n}/fc_deg"] for n in names}
+        predictions = {n: arrays[f"{n}/prediction_deg"] for n in names}
+    shifts = shift_range(window_ms)
+    curves: dict[str, Any] = {"shift_ms": [float(s * window_ms) for s in shifts]}
+    for quantity, columns in CHANNELS.items():
+        curves[quantity] = {}
+        for axis, column in zip(AXES, columns, strict=True):
+            corr = shift_correlation(
+                [labels[n][:, column] for n in names], [predictions[n][:, column] for n in names], shifts
+            )
+            curves[quantity][axis] = [round(float(c), 5) if np.isfinite(c) else None for c in corr]
+    return curves
 
 
 def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
@@ -304,6 +381,11 @@ def collect(study_dir: Path, study_file: Path, kind: str) -> dict[str, Any]:
                 "test": run["test"],
             }
         )
+        if kind == "resolution":  # the paper's Fig. 4: correlation against time shift
+            window_ms = config["data"].get("window_us", 5000) / 1000.0
+            runs[-1]["correlation"] = correlation_curves(
+                study_dir / "eval" / name / TRAINING_SCENE, window_ms
+            )
     if not runs:
         raise InputError(document_path, "runs", "at least one finished run", "none")
     first = configs[0]
@@ -358,7 +440,16 @@ def _values(runs: list[dict[str, Any]], test_set: str, figure: str) -> list[floa
         return [
             run["test"][test_set]["fc"][base] / run["test"][TRAINING_SCENE]["fc"][base] - 1.0 for run in runs
         ]
-    return [run["test"][test_set]["fc"][figure] for run in runs]
+    return [_figure(run["test"][test_set]["fc"], figure) for run in runs]
+
+
+def _figure(block: dict[str, Any], figure: str) -> float:
+    """A figure of one evaluation block; a delay figure is the mean of its roll and pitch delays (NaN
+    where a prediction is constant and has no delay)."""
+    if figure not in DELAY_FIGURES:
+        return block[figure]
+    delays = [block["per_axis"][axis]["delay_ms"][DELAY_FIGURES[figure]] for axis in AXES]
+    return math.nan if None in delays else statistics.fmean(delays)
 
 
 def _ratio_values(runs: list[dict[str, Any]], test_set: str, figure: str) -> list[float]:
@@ -391,6 +482,8 @@ def finding_outcome(finding: Finding, grouped: dict[str, list[dict[str, Any]]]) 
             return f"not testable here: the study has no `{scene}` test set"
     a = _values(grouped[finding.a], finding.test_set, finding.figure)
     b = _values(grouped[finding.b], finding.test_set, finding.figure)
+    if any(math.isnan(v) for v in a + b):
+        return "not testable here: a run's prediction is constant (no delay)"
     numbers = f"ours {_spread(a, 2)} against {_spread(b, 2)}"
     paper_a = PAPER_TABLE1.get(finding.a, {}).get(finding.figure)
     paper_b = PAPER_TABLE1.get(finding.b, {}).get(finding.figure)
@@ -444,11 +537,18 @@ def _header(results: dict[str, Any]) -> list[str]:
     start = "from scratch" if not scale.get("initial_weights") else f"from {scale['initial_weights']}"
     precisions = ", ".join(sorted({str(run["precision"]) for run in results["runs"]}))
     tests = ", ".join(f"{name} ({len(files)} files)" for name, files in results["test_sets"].items())
+    if budget:
+        size = f"{budget.get('cpu_minutes', 0):g} training CPU-minutes per run"
+    else:  # a fixed number of steps: the same training for every run, not the same CPU time
+        steps = ", ".join(str(n) for n in sorted({run["trained_steps"] for run in results["runs"]}))
+        size = f"{steps} optimiser steps per run (the same steps, not the same CPU time)"
+    resolutions = list(dict.fromkeys(str(run["options"].get("resolution")) for run in results["runs"]))
+    resolution = " and ".join(resolutions) + (" (per row)" if len(resolutions) > 1 else "")
     return [
         f"Study `{results['study']}` (`{results['study_file']}`): {results['description']}",
         "",
-        f"- Scale: {budget.get('cpu_minutes', 0):g} training CPU-minutes per run ({start}), "
-        f"{scale.get('resolution')} resolution, trained on `{scale.get('training_splits')}`; "
+        f"- Scale: {size} ({start}), "
+        f"{resolution} resolution, trained on `{scale.get('training_splits')}`; "
         f"training seed{'s' if len(seeds) != 1 else ''} {', '.join(map(str, seeds))}.",
         f"- Recipe: `{results['recipe']['base']}` (peak lr {optim.get('lr')}, "
         f"schedule {optim.get('schedule')}, batch {optim.get('batch_size')}).",
@@ -468,13 +568,22 @@ def _training_table(
     results: dict[str, Any], grouped: dict[str, list[dict[str, Any]]], column: str = "network"
 ) -> list[str]:
     marks = list(results["runs"][0]["validation"]["readings"] or {})  # CPU-minute marks, as str
+    if results["scale"].get("budget"):
+        intro = (
+            "Training: optimiser steps the budget bought, the training CPU-minutes they took, frames per "
+            "training CPU-second, and the validation (flights of the training pool, attitude / rate ratio) "
+            "at each CPU-minute mark. The steps come from one CPU-time calibration per row, which its seed "
+            "rows share (the same schedule), so a run beside more or less load than the calibration spends "
+            "more or fewer CPU-minutes than the budget; `-`: no validation near that mark (the run ended "
+            "before it)."
+        )
+    else:
+        intro = (
+            "Training: the optimiser steps (the same for every run), the training CPU-minutes they took, "
+            "frames per training CPU-second and the best validation loss (flights of the training pool)."
+        )
     lines = [
-        "Training: optimiser steps the budget bought, the training CPU-minutes they took, frames per "
-        "training CPU-second, and the validation (flights of the training pool, attitude / rate ratio) "
-        "at each CPU-minute mark. The steps come from one CPU-time calibration per row, which its seed "
-        "rows share (the same schedule), so a run beside more or less load than the calibration spends "
-        "more or fewer CPU-minutes than the budget; `-`: no validation near that mark (the run ended "
-        "before it).",
+        intro,
         "",
         f"| {column} | seed | steps | CPU-min | frames per CPU-s | "
         + "".join(f"validation at {float(m):g} CPU-min | " for m in marks)
@@ -667,9 +776,149 @@ def plot_fov(results: dict[str, Any], path: Path) -> None:
     os.replace(tmp, path)
 
 
+def _delay_cell(runs: list[dict[str, Any]], test_set: str, quantity: str) -> str:
+    values = _values(runs, test_set, f"{quantity}_delay_ms")
+    return "-" if any(math.isnan(v) for v in values) else _spread(values, 0)
+
+
+def _peak_cell(runs: list[dict[str, Any]], test_set: str) -> str:
+    """Peak correlation, attitude / rate, each the mean over roll and pitch."""
+    cells = []
+    for quantity in CHANNELS:
+        peaks = [
+            [run["test"][test_set]["fc"]["per_axis"][axis]["peak_correlation"][quantity] for axis in AXES]
+            for run in runs
+        ]
+        cells.append(
+            "-" if any(None in p for p in peaks) else _spread([statistics.fmean(p) for p in peaks], 2)
+        )
+    return " / ".join(cells)
+
+
+def _resolution_label(runs: list[dict[str, Any]]) -> str:
+    from spiking_attitude.models.inputs import RESOLUTIONS
+
+    name = runs[0]["options"].get("resolution", "half")
+    width, height = RESOLUTIONS[name]
+    return f"{name}, {width}x{height}"
+
+
+def render_resolution(results: dict[str, Any]) -> str:
+    """The resolution study: error and delay per row in the arena, the correlation plot, the unseen
+    scenes, training, findings."""
+    grouped = _by_variant(results)
+    lines = [
+        *_header(results),
+        "",
+        "Arena (unseen east part), against `fc` labels: RMSE in deg and deg/s (in brackets the ratio to "
+        "the mean training label's), the prediction delay in ms (the time shift that maximises the "
+        "correlation of prediction and label, at the 5 ms frame step; positive: the prediction lags; "
+        "mean of roll and pitch) and the peak correlation; where a row has several seeds: mean "
+        "[min-max].",
+        "",
+        *_markdown_table(
+            [
+                "row",
+                "resolution",
+                "seeds",
+                "att. RMSE (ratio)",
+                "rate RMSE (ratio)",
+                "att. delay",
+                "rate delay",
+                "peak correlation att. / rate",
+            ],
+            [
+                [
+                    f"`{variant}`",
+                    _resolution_label(runs),
+                    str(len(runs)),
+                    _error_cell(runs, TRAINING_SCENE, "attitude_rmse_deg", 2),
+                    _error_cell(runs, TRAINING_SCENE, "rate_rmse_dps", 1),
+                    _delay_cell(runs, TRAINING_SCENE, "attitude"),
+                    _delay_cell(runs, TRAINING_SCENE, "rate"),
+                    _peak_cell(runs, TRAINING_SCENE),
+                ]
+                for variant, runs in grouped.items()
+            ],
+        ),
+        "",
+        f"![Correlation against time shift per row]({FIGURE_FOLDER}/resolution.png)",
+        "",
+    ]
+    others = [name for name in results["test_sets"] if name != TRAINING_SCENE]
+    if others:
+        lines += [
+            "Unseen scenes: attitude / rate RMSE ratio to the mean training label's (`fc` labels).",
+            "",
+            *_markdown_table(
+                ["row", *others],
+                [
+                    [f"`{variant}`", *(_ratio_cell(runs, s) for s in others)]
+                    for variant, runs in grouped.items()
+                ],
+            ),
+            "",
+        ]
+    lines += [
+        *_training_table(results, grouped, column="row"),
+        "",
+        *_findings("its Fig. 4; arena, `fc`", "row", RESOLUTION_FINDINGS, grouped),
+    ]
+    return "\n".join(lines)
+
+
+def _axis_mean_curve(per_axis: dict[str, list[float | None]]) -> Any:
+    """The mean of the roll and pitch correlation curves; NaN where an axis has none (a constant
+    prediction)."""
+    import numpy as np
+
+    curves = np.array([[np.nan if c is None else c for c in per_axis[axis]] for axis in AXES])
+    return curves.mean(axis=0)
+
+
+def plot_resolution(results: dict[str, Any], path: Path) -> None:
+    """The paper's Fig. 4: correlation of label and shifted prediction against the time shift, attitude
+    and rate (mean of roll and pitch), per row the mean over seeds with its range shaded and the mean
+    delay marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    grouped = _by_variant(results)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for ax, quantity in zip(axes, CHANNELS, strict=True):
+        for variant, runs in grouped.items():
+            shifts = np.asarray(runs[0]["correlation"]["shift_ms"])
+            per_run = np.array([_axis_mean_curve(r["correlation"][quantity]) for r in runs])
+            mean = per_run.mean(axis=0)
+            seeds = f"{len(runs)} seed" + ("s" if len(runs) != 1 else "")
+            (line,) = ax.plot(shifts, mean, label=f"{variant} ({seeds})")
+            if len(runs) > 1:
+                ax.fill_between(
+                    shifts, per_run.min(axis=0), per_run.max(axis=0), color=line.get_color(), alpha=0.2
+                )
+            delay = _values(runs, TRAINING_SCENE, f"{quantity}_delay_ms")
+            if not any(math.isnan(d) for d in delay):
+                ax.axvline(statistics.fmean(delay), color=line.get_color(), linestyle=":", linewidth=1)
+        ax.axvline(0.0, color="k", linewidth=0.5)
+        ax.set_xlabel("time shift of the prediction (ms)")
+        ax.set_ylabel(f"correlation, {quantity} (roll, pitch mean)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"study {results['study']}: correlation against time shift, arena")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
 FIGURE_FOLDER = "img"  # the plots of a document lie in this folder beside it
-RENDERERS = {"table1": render_table1, "fov": render_fov}
-PLOTTERS = {"fov": plot_fov}
+RENDERERS = {"table1": render_table1, "fov": render_fov, "resolution": render_resolution}
+PLOTTERS = {"fov": plot_fov, "resolution": plot_resolution}
 BLOCK = re.compile(
     r"(<!-- results: (?P<kind>[a-z0-9_]+) -->\n)(?P<body>.*?)(<!-- end results: (?P=kind) -->)", re.S
 )

@@ -13,6 +13,7 @@ import yaml
 from experiments import run_study
 from experiments.study_results import (
     MIN_SEEDS,
+    RESOLUTION_FINDINGS,
     TABLE1_FINDINGS,
     Finding,
     finding_outcome,
@@ -283,3 +284,101 @@ def test_a_field_of_view_study_is_collected_rendered_with_its_plot_and_checked(
     plot.unlink()
     assert main(["render", "--doc", str(doc), "--results", str(results_dir), "--check"]) == 1
     assert "img/fov.png is missing" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_resolution_study_is_collected_with_its_correlation_curves_and_rendered(
+    tmp_path, tiny_study_base, make_recording, one_torch_thread
+):
+    for i in range(3):  # stored at half resolution: a quarter model reads them subsampled by 2
+        make_recording(f"h{i}.h5", duration_s=1.0, width=320, height=240, event_rate=1e5, seed=10 + i)
+    spec = {
+        "name": "tiny_resolution",
+        "description": "half against quarter",
+        "base": tiny_study_base.name,
+        "common": {"optim": {"max_steps": 2}, "data": {"train": ["h0.h5"], "val": ["h1.h5"]}},
+        "runs": {
+            "half": {"model": {"options": {"resolution": "half"}}},
+            "quarter": {},
+            "quarter_s1": {"run": {"seed": 1}},
+        },
+        "test": {"arena": "h2.h5"},
+        "max_frames": 40,
+        "threads": 1,
+        "labels": ["fc"],
+    }
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(spec, sort_keys=False))
+    out = tmp_path / "study"
+    assert run_study.main([str(path), "--out", str(out), "--no-progress"]) == 0
+    results_dir = tmp_path / "results"
+    assert main(_collect(out, path, "resolution", results_dir / "resolution.json")) == 0
+    results = json.loads((results_dir / "resolution.json").read_text())
+    assert [(r["run"], r["variant"], r["options"]["resolution"]) for r in results["runs"]] == [
+        ("half", "half", "half"),
+        ("quarter", "quarter", "quarter"),
+        ("quarter_s1", "quarter", "quarter"),
+    ]
+    half = results["runs"][0]
+    curves = half["correlation"]
+    assert curves["shift_ms"][0] == -100.0 and curves["shift_ms"][-1] == 200.0  # the paper's search range
+    assert len(curves["attitude"]["roll"]) == len(curves["shift_ms"]) == len(curves["rate"]["pitch"])
+    # the curve's maximum is where the evaluation put the delay (one computation, two places)
+    roll = curves["attitude"]["roll"]
+    delay = half["test"]["arena"]["fc"]["per_axis"]["roll"]["delay_ms"]["attitude"]
+    if delay is not None:
+        best = max(range(len(roll)), key=lambda i: -2.0 if roll[i] is None else roll[i])
+        assert curves["shift_ms"][best] == delay
+    assert results["scale"]["budget"] is None and half["throughput"]["steps"] == 2
+
+    doc = tmp_path / "doc.md"
+    doc.write_text("<!-- results: resolution -->\n<!-- end results: resolution -->\n")
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir)]) == 0
+    rendered = doc.read_text()
+    assert "2 optimiser steps per run (the same steps, not the same CPU time)" in rendered
+    assert "half and quarter (per row) resolution" in rendered
+    assert "| `quarter` | quarter, 160x120 | 2 |" in rendered and "| `half` | half, 320x240 | 1 |" in rendered
+    assert "![Correlation against time shift per row](img/resolution.png)" in rendered
+    later = "Quarter resolution predicts later: its attitude delay is longer than half's: "
+    assert later + "not yet a finding (1 seed" in rendered or later + "not testable here" in rendered
+    assert "full's attitude error about half's: not testable here: `full` was not run" in rendered
+    assert (tmp_path / "img" / "resolution.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["render", "--doc", str(doc), "--results", str(results_dir), "--check"]) == 0
+
+
+def test_a_delay_figure_is_the_mean_of_roll_and_pitch_and_decides_a_finding():
+    def runs(variant: str, delays: list[tuple[float, float]]) -> list[dict]:
+        return [
+            {
+                "network": "vision",
+                "seed": seed,
+                "test": {
+                    "arena": {
+                        "fc": {
+                            "per_axis": {
+                                "roll": {"delay_ms": {"attitude": roll, "rate": 0.0}},
+                                "pitch": {"delay_ms": {"attitude": pitch, "rate": 0.0}},
+                            }
+                        }
+                    }
+                },
+            }
+            for seed, (roll, pitch) in enumerate(delays)
+        ]
+
+    later = RESOLUTION_FINDINGS[0]
+    assert later.figure == "attitude_delay_ms" and (later.a, later.relation, later.b) == (
+        "quarter",
+        "higher",
+        "half",
+    )
+    grouped = {
+        "quarter": runs("quarter", [(20.0, 30.0), (25.0, 35.0), (30.0, 30.0)]),
+        "half": runs("half", [(5.0, 5.0), (0.0, 10.0), (5.0, 15.0)]),
+    }
+    outcome = finding_outcome(later, grouped)
+    assert outcome.startswith("reproduced over 3 seeds: ours 28.33 [25.00-30.00] against 6.67 [5.00-10.00]")
+    grouped["half"] = runs("half", [(5.0, 5.0), (0.0, 10.0), (25.0, 35.0)])  # one seed as late as quarter
+    assert finding_outcome(later, grouped).startswith("not reproduced (the ranges overlap)")
+    grouped["half"][0]["test"]["arena"]["fc"]["per_axis"]["roll"]["delay_ms"]["attitude"] = None
+    assert finding_outcome(later, grouped) == "not testable here: a run's prediction is constant (no delay)"

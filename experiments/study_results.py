@@ -484,7 +484,8 @@ def finding_outcome(finding: Finding, grouped: dict[str, list[dict[str, Any]]]) 
     b = _values(grouped[finding.b], finding.test_set, finding.figure)
     if any(math.isnan(v) for v in a + b):
         return "not testable here: a run's prediction is constant (no delay)"
-    numbers = f"ours {_spread(a, 2)} against {_spread(b, 2)}"
+    digits = 1 if finding.figure in DELAY_FIGURES else 2  # delays: means of 5 ms steps
+    numbers = f"ours {_spread(a, digits)} against {_spread(b, digits)}"
     paper_a = PAPER_TABLE1.get(finding.a, {}).get(finding.figure)
     paper_b = PAPER_TABLE1.get(finding.b, {}).get(finding.figure)
     if paper_a is not None and paper_b is not None:
@@ -538,17 +539,19 @@ def _header(results: dict[str, Any]) -> list[str]:
     precisions = ", ".join(sorted({str(run["precision"]) for run in results["runs"]}))
     tests = ", ".join(f"{name} ({len(files)} files)" for name, files in results["test_sets"].items())
     if budget:
-        size = f"{budget.get('cpu_minutes', 0):g} training CPU-minutes per run"
+        size = f"{budget.get('cpu_minutes', 0):g} training CPU-minutes per run ({start})"
     else:  # a fixed number of steps: the same training for every run, not the same CPU time
         steps = ", ".join(str(n) for n in sorted({run["trained_steps"] for run in results["runs"]}))
-        size = f"{steps} optimiser steps per run (the same steps, not the same CPU time)"
+        size = (
+            f"{steps} optimiser steps per run ({start}; the same steps for every row, not the same CPU time)"
+        )
     resolutions = list(dict.fromkeys(str(run["options"].get("resolution")) for run in results["runs"]))
-    resolution = " and ".join(resolutions) + (" (per row)" if len(resolutions) > 1 else "")
+    resolution = " and ".join(resolutions) + " resolution" + (" (per row)" if len(resolutions) > 1 else "")
     return [
         f"Study `{results['study']}` (`{results['study_file']}`): {results['description']}",
         "",
-        f"- Scale: {size} ({start}), "
-        f"{resolution} resolution, trained on `{scale.get('training_splits')}`; "
+        f"- Scale: {size}, "
+        f"{resolution}, trained on `{scale.get('training_splits')}`; "
         f"training seed{'s' if len(seeds) != 1 else ''} {', '.join(map(str, seeds))}.",
         f"- Recipe: `{results['recipe']['base']}` (peak lr {optim.get('lr')}, "
         f"schedule {optim.get('schedule')}, batch {optim.get('batch_size')}).",
@@ -778,7 +781,7 @@ def plot_fov(results: dict[str, Any], path: Path) -> None:
 
 def _delay_cell(runs: list[dict[str, Any]], test_set: str, quantity: str) -> str:
     values = _values(runs, test_set, f"{quantity}_delay_ms")
-    return "-" if any(math.isnan(v) for v in values) else _spread(values, 0)
+    return "-" if any(math.isnan(v) for v in values) else _spread(values, 1)
 
 
 def _peak_cell(runs: list[dict[str, Any]], test_set: str) -> str:

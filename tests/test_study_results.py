@@ -335,8 +335,10 @@ def test_a_resolution_study_is_collected_with_its_correlation_curves_and_rendere
     doc.write_text("<!-- results: resolution -->\n<!-- end results: resolution -->\n")
     assert main(["render", "--doc", str(doc), "--results", str(results_dir)]) == 0
     rendered = doc.read_text()
-    assert "2 optimiser steps per run (the same steps, not the same CPU time)" in rendered
-    assert "half and quarter (per row) resolution" in rendered
+    assert (
+        "2 optimiser steps per run (from scratch; the same steps for every row, not the same CPU" in rendered
+    )
+    assert "half and quarter resolution (per row)" in rendered
     assert "| `quarter` | quarter, 160x120 | 2 |" in rendered and "| `half` | half, 320x240 | 1 |" in rendered
     assert "![Correlation against time shift per row](img/resolution.png)" in rendered
     later = "Quarter resolution predicts later: its attitude delay is longer than half's: "
@@ -377,7 +379,7 @@ def test_a_delay_figure_is_the_mean_of_roll_and_pitch_and_decides_a_finding():
         "half": runs("half", [(5.0, 5.0), (0.0, 10.0), (5.0, 15.0)]),
     }
     outcome = finding_outcome(later, grouped)
-    assert outcome.startswith("reproduced over 3 seeds: ours 28.33 [25.00-30.00] against 6.67 [5.00-10.00]")
+    assert outcome.startswith("reproduced over 3 seeds: ours 28.3 [25.0-30.0] against 6.7 [5.0-10.0]")
     grouped["half"] = runs("half", [(5.0, 5.0), (0.0, 10.0), (25.0, 35.0)])  # one seed as late as quarter
     assert finding_outcome(later, grouped).startswith("not reproduced (the ranges overlap)")
     grouped["half"][0]["test"]["arena"]["fc"]["per_axis"]["roll"]["delay_ms"]["attitude"] = None

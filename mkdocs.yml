@@ -82,3 +82,4 @@ nav:
       - "2026-12-25, later: a third cycle for vision_snn (reshipped); the network comparison begun": log/2026-12-25-network-comparison.md
       - "2026-12-25, third session: the field-of-view study; seed rows; per-tile render rates measured": log/2026-12-25-field-of-view.md
       - "2026-12-25, fourth session: three seeds for the network comparison; the crop without memory's third": log/2026-12-25-seeds.md
+      - "2026-12-25, fifth session: the resolution study begun (half against quarter, 3000 steps)": log/2026-12-25-resolution.md

@@ -463,7 +463,9 @@ def _spread(values: list[float], digits: int) -> str:
     """One value, or the mean with the range over seeds."""
     if len(values) == 1:
         return f"{values[0]:.{digits}f}"
-    return f"{statistics.fmean(values):.{digits}f} [{min(values):.{digits}f}-{max(values):.{digits}f}]"
+    low, high = min(values), max(values)
+    dash = " to " if low < 0 else "-"  # "[-32.5 to 15.0]", not "[-32.5-15.0]"
+    return f"{statistics.fmean(values):.{digits}f} [{low:.{digits}f}{dash}{high:.{digits}f}]"
 
 
 def _overlap(a: list[float], b: list[float]) -> bool:

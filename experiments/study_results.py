@@ -740,6 +740,19 @@ def render_fov(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _save_figure(fig: Any, path: Path, title: str) -> None:
+    """Title, layout and an atomic write of a plot (no software tag: the bytes depend on the data alone)."""
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=110, metadata={"Software": None})
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
 def plot_fov(results: dict[str, Any], path: Path) -> None:
     """Bars of attitude and rate RMSE per scene and row (mean over seeds, whiskers min to max), with
     the mean training label's RMSE as a dashed line."""
@@ -772,13 +785,7 @@ def plot_fov(results: dict[str, Any], path: Path) -> None:
         ax.set_ylabel(f"{'attitude' if figure.startswith('attitude') else 'rate'} RMSE ({unit})")
         ax.grid(axis="y", alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"study {results['study']}: field of view")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    os.replace(tmp, path)
+    _save_figure(fig, path, f"study {results['study']}: field of view")
 
 
 def _delay_cell(runs: list[dict[str, Any]], test_set: str, quantity: str) -> str:
@@ -912,13 +919,7 @@ def plot_resolution(results: dict[str, Any], path: Path) -> None:
         ax.set_ylabel(f"correlation, {quantity} (roll, pitch mean)")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"study {results['study']}: correlation against time shift, arena")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    os.replace(tmp, path)
+    _save_figure(fig, path, f"study {results['study']}: correlation against time shift, arena")
 
 
 FIGURE_FOLDER = "img"  # the plots of a document lie in this folder beside it

@@ -348,8 +348,7 @@ def collect_run(study: StudyConfig, sets: dict[str, list[Path]], out: Path, name
     rows = fixed_budget.validation_rows(run_dir)  # with or without a budget: what training cost
     run["throughput"] = fixed_budget.train_throughput(run_dir)
     run["curve"] = fixed_budget.curve(rows)
-    best = min(rows, key=lambda r: r["loss"]) if rows else None
-    run["best_validation"] = None if best is None else {k: v for k, v in best.items()}
+    run["best_validation"] = min(rows, key=lambda r: r["loss"]) if rows else None
     if study.budget is not None:
         run["readings"] = fixed_budget.readings(rows, study.budget.readings)
         calibration = fixed_budget.read_calibration(out / "configs" / f"{name}.calibration.json")

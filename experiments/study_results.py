@@ -306,7 +306,7 @@ def correlation_curves(eval_dir: Path, window_ms: float) -> dict[str, Any]:
     per axis: ``{"shift_ms": [...], "attitude": {"roll": [...], "pitch": [...]}, "rate": {...}}``."""
     import numpy as np
 
-    from spiking_attitude.evaluate.metrics import shift_correlation, shift_range
+    from spiking_attitude.evaluate.metrics import prediction_delay
 
     path = eval_dir / "predictions.npz"
     if not path.is_file():
@@ -318,15 +318,17 @@ def correlation_curves(eval_dir: Path, window_ms: float) -> dict[str, Any]:
             raise InputError(path, f"{missing[0]}/fc_deg", "the fc labels of every sequence", "none")
         labels = {n: arrays[f"{n}/fc_deg"] for n in names}
         predictions = {n: arrays[f"{n}/prediction_deg"] for n in names}
-    shifts = shift_range(window_ms)
-    curves: dict[str, Any] = {"shift_ms": [float(s * window_ms) for s in shifts]}
+    curves: dict[str, Any] = {"shift_ms": []}  # the shifts first, as the curves' x axis
     for quantity, columns in CHANNELS.items():
         curves[quantity] = {}
         for axis, column in zip(AXES, columns, strict=True):
-            corr = shift_correlation(
-                [labels[n][:, column] for n in names], [predictions[n][:, column] for n in names], shifts
+            search = prediction_delay(  # evaluate's own search: the curve whose argmax is its delay
+                [labels[n][:, column] for n in names], [predictions[n][:, column] for n in names], window_ms
             )
-            curves[quantity][axis] = [round(float(c), 5) if np.isfinite(c) else None for c in corr]
+            curves["shift_ms"] = [float(s) for s in search.shifts_ms]
+            curves[quantity][axis] = [
+                round(float(c), 5) if np.isfinite(c) else None for c in search.correlation
+            ]
     return curves
 
 
